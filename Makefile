@@ -1,0 +1,50 @@
+# granmix: the two commands a user needs are `make demo` and `make test`.
+# Both run `setup` first; setup is idempotent and only does work that is missing.
+
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.setup-stamp
+# Debian packages the project needs on the machine: the DEM engine (with Open MPI),
+# and the libraries VTK needs to render snapshots without a display.
+APT_PACKAGES := liggghts openmpi-bin libgl1 libegl1 libosmesa6 libxrender1
+CORES ?= 2
+
+.PHONY: setup system-packages demo test check golden bench clean
+
+setup: system-packages $(STAMP)
+
+system-packages:
+	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "setup: installing Debian packages:$$missing"; \
+	  SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+	@command -v liggghts >/dev/null || { echo "setup: liggghts is still missing after apt-get" >&2; exit 1; }
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[all]'
+	touch $(STAMP)
+
+demo: setup
+	$(BIN)/snakemake --cores $(CORES)
+
+test: setup
+	$(BIN)/python -m pytest
+
+check: setup
+	$(BIN)/python -m mypy
+
+golden: setup
+	$(BIN)/python -m tests.regenerate_golden
+
+bench: setup
+	for b in bench/*.py; do $(BIN)/python $$b || exit 1; done
+
+clean:
+	rm -rf $(VENV) .snakemake results runs

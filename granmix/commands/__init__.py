@@ -1,0 +1,1 @@
+"""Command-line front ends, one module per command group (see granmix.cli)."""
