@@ -1,0 +1,283 @@
+"""From a validated scene to a LIGGGHTS run directory.
+
+:func:`derive` computes every number the engine needs (types, masses, contact
+matrices, time step, feed rates, geometry) in Python; :func:`render` writes the run
+directory described in ``docs/run-directory.md``. The Jinja2 templates in
+``templates/`` only place those numbers; they do no arithmetic, and the environment
+uses ``StrictUndefined`` so that a missing value fails loudly.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from granmix.config import PACKAGE_DIR, load_scene
+from granmix.contacts import type_matrix
+from granmix.errors import ConfigError
+from granmix.geometry import feed_region_height, heap_geometry, write_bottom_stl
+
+#: Dump columns the analysis reads (see docs/run-directory.md).
+DUMP_COLUMNS: tuple[str, ...] = ("id", "type", "x", "y", "z", "vx", "vz")
+#: Relative size offsets of the discrete sizes that stand for a spread species.
+SPREAD_OFFSETS: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0)
+
+
+def template_dir() -> Path:
+    """Directory holding the Jinja2 templates (``templates/`` in a checkout)."""
+    bundled = PACKAGE_DIR / "_templates"
+    if bundled.is_dir():
+        return bundled
+    return PACKAGE_DIR.parent / "templates"
+
+
+def _is_prime(n: int) -> bool:
+    if n < 2:
+        return False
+    return all(n % k for k in range(2, int(math.isqrt(n)) + 1))
+
+
+def liggghts_primes(seed: int, count: int) -> list[int]:
+    """Distinct primes above 10000 derived from a user seed, as LIGGGHTS requires.
+
+    >>> liggghts_primes(1, 3)
+    [11003, 11113, 11213]
+    """
+    primes = []
+    for k in range(count):
+        n = 10000 + 1000 * seed + 100 * k + 1
+        while not _is_prime(n):
+            n += 1
+        primes.append(n)
+    return primes
+
+
+def sphere_mass(diameter: float, density: float) -> float:
+    """Mass of a sphere, kg, from its diameter (m) and density (kg/m^3)."""
+    return density * math.pi / 6.0 * diameter**3
+
+
+def mass_fraction_large(c_l: float, rho_l: float, rho_s: float) -> float:
+    """Mass fraction of the large species in a feed of large-particle volume fraction ``c_l``.
+
+    ``fix particledistribution/discrete`` takes mass fractions (physics brief section 4).
+
+    Parameters
+    ----------
+    c_l : float
+        Volume fraction of large particles among the solids.
+    rho_l, rho_s : float
+        Material densities, kg/m^3.
+
+    >>> round(mass_fraction_large(0.1, 3000.0, 1000.0), 6)
+    0.25
+    """
+    return c_l * rho_l / (c_l * rho_l + (1.0 - c_l) * rho_s)
+
+
+def _species(scene: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The species present in the feed, each with its LIGGGHTS type and templates."""
+    sp, c_l = scene["species"], scene["feed"]["c_l"]
+    rho_l = sp["R_rho"] * sp["rho_s"]
+    w_l = mass_fraction_large(c_l, rho_l, sp["rho_s"])
+    candidates = [
+        {"species": "small", "diameter": sp["d_s"], "density": sp["rho_s"], "volume_fraction": 1.0 - c_l, "mass_fraction": 1.0 - w_l},
+        {"species": "large", "diameter": sp["R_d"] * sp["d_s"], "density": rho_l, "volume_fraction": c_l, "mass_fraction": w_l},
+    ]
+    present = [s for s in candidates if s["volume_fraction"] > 0.0]
+    spread = sp["size_spread"]
+    offsets = SPREAD_OFFSETS if spread > 0 else (0.0,)
+    for atom_type, s in enumerate(present, start=1):
+        s["type"] = atom_type
+        s["templates"] = [
+            {"radius": 0.5 * s["diameter"] * (1.0 + 0.5 * spread * k), "mass_fraction": s["mass_fraction"] / len(offsets)}
+            for k in offsets
+        ]
+    return present
+
+
+def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
+    """Every number a heap scene's LIGGGHTS input needs.
+
+    Parameters
+    ----------
+    scene : mapping
+        A resolved scene (see :func:`granmix.config.load_scene`).
+
+    Returns
+    -------
+    dict
+        Plain data (JSON-serialisable); the keys documented in ``docs/run-directory.md``
+        and the template context.
+    """
+    sp, geo, feed, con, run = (scene[k] for k in ("species", "geometry", "feed", "contacts", "run"))
+    species = _species(scene)
+    d_max = max(t["radius"] for s in species for t in s["templates"]) * 2.0
+    dt = con["t_c"] / run["steps_per_collision"]
+    steps_total = math.ceil(run["duration"] / dt - 1e-9)
+
+    def every(interval: float) -> int:
+        return max(1, round(interval / dt))
+
+    feed_height = feed_region_height(feed["inlet_speed"], feed["insert_interval"], d_max)
+    layout = heap_geometry(
+        width=geo["width"],
+        gap=geo["gap"],
+        angle_deg=geo["bottom_angle"],
+        feed_length=geo["feed_length"],
+        height=geo["height"],
+        q=feed["q"],
+        duration=run["duration"],
+        d_max=d_max,
+        feed_height=feed_height,
+    )
+    masses = [sphere_mass(s["diameter"], s["density"]) for s in species]
+    matrix = type_matrix(masses, t_c=con["t_c"], restitution=con["restitution"], kt_over_kn=con["kt_over_kn"])
+    n_types = len(species) + 1
+    wall_type = n_types
+    friction = [
+        [con["friction_wall"] if (i == wall_type - 1 or j == wall_type - 1) else con["friction"] for j in range(n_types)]
+        for i in range(n_types)
+    ]
+    solid_rate = feed["packing_fraction"] * feed["q"] * geo["gap"]
+    mean_density = sum(s["volume_fraction"] * s["density"] for s in species)
+    mass_rate = solid_rate * mean_density
+    primes = liggghts_primes(run["seed"], 2 + sum(len(s["templates"]) for s in species))
+    d_min = min(t["radius"] for s in species for t in s["templates"]) * 2.0
+    return {
+        "types": {str(s["type"]): {"species": s["species"], "diameter": s["diameter"], "density": s["density"]} for s in species},
+        "species": species,
+        "wall_type": wall_type,
+        "n_types": n_types,
+        "masses": masses,
+        "contacts": [[vars(c) for c in row] for row in matrix],
+        "friction": friction,
+        "dt": dt,
+        "steps_total": steps_total,
+        "dump_every": every(run["dump_interval"]),
+        "dump_interval": every(run["dump_interval"]) * dt,
+        "restart_every": every(run["restart_interval"]),
+        "thermo_every": every(run["thermo_interval"]),
+        "insert_every": every(feed["insert_interval"]),
+        "heap_length": geo["width"],
+        "geometry": layout.as_dict(),
+        "bottom": {"angle_deg": geo["bottom_angle"], "z_at_feed": layout.z_at_feed, "z_at_end": layout.z_at_end},
+        "feed_mass_fraction_large": next((s["mass_fraction"] for s in species if s["species"] == "large"), 0.0),
+        "feed_volume_rate": solid_rate,
+        "feed_mass_rate": mass_rate,
+        "d_max": d_max,
+        "d_min": d_min,
+        "skin": 0.5 * d_min,
+        "seeds": primes,
+        "dump_columns": list(DUMP_COLUMNS) + (["radius"] if sp["size_spread"] > 0 else []),
+    }
+
+
+def environment() -> Any:
+    """The Jinja2 environment for LIGGGHTS templates (StrictUndefined, no autoescape)."""
+    import jinja2
+
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(template_dir())),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        autoescape=False,
+    )
+    env.filters["num"] = _num
+    return env
+
+
+def _num(value: float) -> str:
+    """Format a number for LIGGGHTS: exact enough, never locale-dependent."""
+    if isinstance(value, bool):
+        raise TypeError("a boolean is not a LIGGGHTS number")
+    if isinstance(value, int):
+        return str(value)
+    if not math.isfinite(value):
+        raise ValueError(f"non-finite number {value!r} in a LIGGGHTS input")
+    return f"{value:.10g}"
+
+
+def render_input(scene: Mapping[str, Any], derived: Mapping[str, Any], *, resume_from: str | None = None) -> str:
+    """Text of the LIGGGHTS input for a scene.
+
+    Parameters
+    ----------
+    scene, derived : mapping
+        The resolved scene and its :func:`derive` output.
+    resume_from : str, optional
+        Restart file (relative to the run directory) to continue from instead of a
+        fresh start.
+    """
+    template = environment().get_template("heap.liggghts.j2")
+    return template.render(scene=scene, d=derived, resume_from=resume_from)
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".in_progress")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def render(source: str | Path | Mapping[str, Any], outdir: str | Path, overrides: Mapping[str, Any] | None = None) -> Path:
+    """Validate a scene and write its run directory.
+
+    Parameters
+    ----------
+    source : str, Path or mapping
+        Preset name, scene YAML path or mapping (see :func:`granmix.config.load_scene`).
+    outdir : str or Path
+        Run directory to create. An existing directory that already holds a different
+        scene is refused, so a finished run is never silently overwritten.
+    overrides : mapping, optional
+        Nested fields applied on top of the scene.
+
+    Returns
+    -------
+    Path
+        The run directory.
+    """
+    import yaml
+
+    scene = load_scene(source, overrides)
+    derived = derive(scene)
+    out = Path(outdir)
+    scene_yaml = yaml.safe_dump(scene, sort_keys=False)
+    if (out / "scene.yaml").exists() and (out / "scene.yaml").read_text() != scene_yaml:
+        raise ConfigError(
+            f"{out}: the directory already holds a different scene (scene.yaml); choose another directory or remove it"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    write_bottom_stl(heap_geometry_from(derived), out / "meshes" / "bottom.stl")
+    for sub in ("post", "restart"):
+        (out / sub).mkdir(exist_ok=True)
+    _write_atomic(out / "in.liggghts", render_input(scene, derived))
+    _write_atomic(out / "scene.json", json.dumps({"scene": scene, "derived": derived}, indent=1))
+    _write_atomic(out / "scene.yaml", scene_yaml)
+    return out
+
+
+def heap_geometry_from(derived: Mapping[str, Any]) -> Any:
+    """Rebuild the :class:`granmix.geometry.HeapGeometry` stored in ``derived``."""
+    from granmix.geometry import HeapGeometry
+
+    g = dict(derived["geometry"])
+    for key in ("box_lo", "box_hi", "feed_lo", "feed_hi"):
+        g[key] = tuple(g[key])
+    return HeapGeometry(**g)
+
+
+def load_run(rundir: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Read ``scene.json`` of a run directory; return ``(scene, derived)``."""
+    path = Path(rundir) / "scene.json"
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError as err:
+        raise ConfigError(f"{path}: no such file; is {rundir} a run directory made by `granmix render`?") from err
+    return data["scene"], data["derived"]

@@ -1,0 +1,227 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+$id: "granmix/scene.schema.yaml"
+title: granmix scene
+description: >
+  One quasi-2D bounded-heap DEM scene (physics brief section 4). SI units throughout.
+  Every field has a default (the source study's value where it has one); a scene file
+  names only what it changes. Checks that involve several fields (gap against particle
+  size, feed region against feed rate, time step against the safety limit) are made by
+  granmix.config after this schema.
+type: object
+additionalProperties: false
+properties:
+  name:
+    type: string
+    description: A label for the scene; not used in any computation.
+    default: scene
+    pattern: "^[A-Za-z0-9_.-]+$"
+  preset:
+    type: string
+    description: >
+      Name of a built-in scene (paper, demo, tiny) this file starts from; the fields of
+      the file override the preset's.
+    enum: [paper, demo, tiny]
+  geometry:
+    type: object
+    additionalProperties: false
+    description: The heap box. x streamwise from the feed wall, y across the gap, z up.
+    default: {}
+    properties:
+      width:
+        type: number
+        description: Heap width W between feed wall and end wall, m.
+        exclusiveMinimum: 0
+        maximum: 10
+        default: 0.4
+      gap:
+        type: number
+        description: Gap T between the two side plates, m. Must hold the large particles.
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.015
+      bottom_angle:
+        type: number
+        description: Inclination of the bottom plane to the horizontal, degrees; high at the feed end.
+        minimum: 0
+        maximum: 60
+        default: 28
+      feed_length:
+        type: number
+        description: Streamwise length of the feed insertion region next to the feed wall, m.
+        exclusiveMinimum: 0
+        default: 0.02
+      height:
+        type:
+          - number
+          - "null"
+        description: >
+          Height of the simulation box above the lowest point of the bottom, m. null derives
+          it from the feed rate, the duration and the bottom so that the heap never reaches
+          the feed region.
+        exclusiveMinimum: 0
+        default: null
+  species:
+    type: object
+    additionalProperties: false
+    description: The two particle species; l is the larger, s the smaller.
+    default: {}
+    properties:
+      d_s:
+        type: number
+        description: Diameter of the small particles d_s, m.
+        exclusiveMinimum: 0
+        maximum: 0.1
+        default: 0.002
+      rho_s:
+        type: number
+        description: Material density of the small particles rho_s, kg/m^3.
+        exclusiveMinimum: 0
+        maximum: 25000
+        default: 1000
+      R_d:
+        type: number
+        description: Size ratio R_d = d_l / d_s, at least 1.
+        minimum: 1
+        maximum: 5
+        default: 1.5
+      R_rho:
+        type: number
+        description: Density ratio R_rho = rho_l / rho_s, positive (above 1 large particles are heavy).
+        exclusiveMinimum: 0
+        maximum: 20
+        default: 1.0
+      size_spread:
+        type: number
+        description: >
+          Relative half-width of a uniform spread of diameters within each species
+          (0 = monodisperse); each species is drawn as 5 discrete sizes d (1 + s k / 2),
+          k = -2..2, with equal volume shares.
+        minimum: 0
+        maximum: 0.2
+        default: 0.0
+  feed:
+    type: object
+    additionalProperties: false
+    description: The well-mixed feed stream entering at the high end.
+    default: {}
+    properties:
+      c_l:
+        type: number
+        description: Volume fraction of large particles among the fed solids, 0 to 1.
+        minimum: 0
+        maximum: 1
+        default: 0.1
+      q:
+        type: number
+        description: >
+          2D volumetric feed rate per unit gap width, m^2/s (bulk volume of the deposited
+          heap per unit time and per unit gap).
+        exclusiveMinimum: 0
+        maximum: 0.1
+        default: 0.002
+      packing_fraction:
+        type: number
+        description: >
+          Solid volume fraction of the deposited heap, used to turn q into a particle
+          volume rate phi q T. The default 0.6 is that of a randomly packed heap of
+          frictional spheres (between random loose packing 0.55 and random close packing 0.64).
+        exclusiveMinimum: 0.3
+        maximum: 0.74
+        default: 0.6
+      inlet_speed:
+        type: number
+        description: Downward speed given to particles at insertion, m/s.
+        minimum: 0
+        maximum: 10
+        default: 0.5
+      insert_interval:
+        type: number
+        description: Time between two insertion events, s.
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.02
+  contacts:
+    type: object
+    additionalProperties: false
+    description: Linear spring-dashpot (LIGGGHTS hooke/stiffness) contacts, the same for all pairs.
+    default: {}
+    properties:
+      t_c:
+        type: number
+        description: Binary collision time t_c, s.
+        exclusiveMinimum: 0
+        maximum: 0.1
+        default: 0.0005
+      restitution:
+        type: number
+        description: Normal restitution coefficient e, in (0, 1].
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.2
+      friction:
+        type: number
+        description: Particle-particle Coulomb friction coefficient.
+        minimum: 0
+        maximum: 2
+        default: 0.5
+      friction_wall:
+        type: number
+        description: Particle-wall Coulomb friction coefficient (side plates, end walls, bottom).
+        minimum: 0
+        maximum: 2
+        default: 0.5
+      kt_over_kn:
+        type: number
+        description: Ratio of tangential to normal spring stiffness k_t / k_n.
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.2857142857142857
+  run:
+    type: object
+    additionalProperties: false
+    description: Time integration, output and restart.
+    default: {}
+    properties:
+      duration:
+        type: number
+        description: Simulated time, s.
+        exclusiveMinimum: 0
+        maximum: 1000
+        default: 40
+      steps_per_collision:
+        type: integer
+        description: N = t_c / dt, the number of time steps per binary collision.
+        minimum: 1
+        maximum: 1000
+        default: 20
+      seed:
+        type: integer
+        description: Random seed of the insertion (any non-negative integer; granmix maps it to the primes LIGGGHTS wants).
+        minimum: 0
+        maximum: 1000000
+        default: 1
+      dump_interval:
+        type: number
+        description: Simulated time between two particle dumps, s.
+        exclusiveMinimum: 0
+        default: 0.5
+      restart_interval:
+        type: number
+        description: Simulated time between two restart files, s.
+        exclusiveMinimum: 0
+        default: 5
+      thermo_interval:
+        type: number
+        description: Simulated time between two thermo lines (progress, NaN and lost-particle checks), s.
+        exclusiveMinimum: 0
+        default: 0.05
+  outputs:
+    type: object
+    additionalProperties: false
+    description: What the run writes besides restart files.
+    default: {}
+    properties:
+      compress_dumps:
+        type: boolean
+        description: Write gzipped dump files (dump.*.liggghts.gz).
+        default: false
