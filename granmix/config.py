@@ -34,9 +34,10 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 PRESET_DIR = PACKAGE_DIR / "data" / "scenes"
 PRESETS: tuple[str, ...] = ("paper", "demo", "tiny")
 
-#: Smallest allowed N = t_c / dt. See ``docs/stability.md``: below it the restitution of
-#: a binary collision is off by more than 1 % and overlaps in the heap grow.
-MIN_STEPS_PER_COLLISION = 10
+#: Smallest allowed N = t_c / dt. Measured in LIGGGHTS (``docs/stability.md``): over a
+#: sweep of contact phases, the worst contact-duration error is 6.0 % at N = 12 and
+#: 4.6 % at N = 15, and the restitution error grows roughly as 3.7 / N.
+MIN_STEPS_PER_COLLISION = 15
 #: Smallest gap between the side plates, in largest-particle diameters. Below two the
 #: large particles can no longer pass each other across the gap and the flow is no
 #: longer a quasi-2D granular layer.
@@ -238,8 +239,8 @@ def check_scene(scene: Mapping[str, Any], *, source: str) -> None:
     if n < MIN_STEPS_PER_COLLISION:
         raise ConfigError(
             f"{source}: run.steps_per_collision = {n}: dt = t_c/{n} is coarser than the safety limit "
-            f"t_c/{MIN_STEPS_PER_COLLISION} (below it binary collisions lose their restitution and overlaps grow; "
-            f"see docs/stability.md); use run.steps_per_collision >= {MIN_STEPS_PER_COLLISION}"
+            f"t_c/{MIN_STEPS_PER_COLLISION}: in LIGGGHTS a binary collision then lasts more than 5 % shorter than t_c "
+            f"and its restitution is off by up to 30 % (docs/stability.md); use run.steps_per_collision >= {MIN_STEPS_PER_COLLISION}"
         )
     min_gap = MIN_GAP_IN_LARGE_DIAMETERS * d_max
     if geo["gap"] < min_gap:

@@ -248,7 +248,7 @@ def run(
         log.write(f"# granmix run: {' '.join(cmd)} (from step {start_step})\n")
         log.flush()
         try:
-            proc = subprocess.Popen(cmd, cwd=out, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=_mpi_env(), bufsize=1)
+            proc = subprocess.Popen(cmd, cwd=out, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, encoding="utf-8", errors="replace", env=_mpi_env(), bufsize=1)
         except FileNotFoundError as err:
             raise SimulationError(f"cannot start {cmd[0]!r}: {err}; run `make setup` to install LIGGGHTS and Open MPI") from err
         try:
