@@ -16,6 +16,8 @@ from granmix.errors import GranmixError
 #: Command modules, in the order their commands appear in ``granmix --help``.
 COMMAND_MODULES: tuple[str, ...] = (
     "granmix.commands.scene",
+    "granmix.commands.analyse",
+    "granmix.commands.model",
 )
 
 

@@ -1,0 +1,106 @@
+"""``granmix analyse RUN_DIR``: measure a run's deposit -> metrics.json, profile.csv.
+
+Runs serially, or under ``mpirun -n K`` with the frames shared among the ranks; only
+rank 0 writes.  Outputs are written atomically (``*.in_progress``, then renamed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+__all__ = ["register", "run", "write_outputs"]
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``analyse`` command to the top-level parser's subparsers."""
+    p = subparsers.add_parser(
+        "analyse",
+        help="measure a run's deposit: xbar_l with uncertainty, profile, flowing layer",
+        description=("Read a run directory's dumps and write RUN_DIR/metrics.json and "
+                     "RUN_DIR/profile.csv (and kinematics.csv with --kinematics). "
+                     "Under mpirun the frames are shared among ranks; the result is the serial one."),
+    )
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a run directory (docs/run-directory.md)")
+    p.add_argument("--bins", type=int, default=20, help="streamwise bins P over [0, L] (default 20)")
+    p.add_argument("--threshold", type=float, default=None, metavar="M_PER_S",
+                   help="speed (m/s) separating flowing from slow particles "
+                        "(default: --threshold-factor * sqrt(g d_s))")
+    p.add_argument("--threshold-factor", type=float, default=0.1, metavar="F",
+                   help="f in the default threshold f * sqrt(g d_s) (default 0.1)")
+    p.add_argument("--blocks", type=int, default=8,
+                   help="time blocks for the jackknife uncertainty (default 8)")
+    p.add_argument("--t-start", type=float, default=None, metavar="S",
+                   help="use deposit laid down from this simulated time (s); "
+                        "default: detect and exclude the start-up transient")
+    p.add_argument("--t-end", type=float, default=None, metavar="S",
+                   help="use deposit laid down up to this simulated time (s)")
+    p.add_argument("--kinematics", action="store_true",
+                   help="also write kinematics.csv: local c_l, shear rate and w_l in the flowing layer")
+    p.add_argument("--dump", action="append", default=None, metavar="FILE",
+                   help="read this dump file instead of RUN_DIR/post/dump.*; repeatable")
+    p.add_argument("--allow-unfinished", action="store_true",
+                   help="analyse a directory without run.json")
+    p.add_argument("--serial", action="store_true", help="do not use MPI even under mpirun")
+    p.set_defaults(func=run)
+
+
+def _clean(obj: Any) -> Any:
+    """JSON-safe copy: NaN and infinities become null."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".in_progress")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_outputs(run_dir: Path, result: Any) -> list[Path]:
+    """Write metrics.json, profile.csv (and kinematics.csv) atomically; return the paths."""
+    written = []
+    prof = result.profile.to_pandas().to_csv(index=False, float_format="%.9g")
+    _atomic_write(run_dir / "profile.csv", prof)
+    written.append(run_dir / "profile.csv")
+    if result.kinematics is not None:
+        kin = result.kinematics.to_pandas().to_csv(index=False, float_format="%.9g")
+        _atomic_write(run_dir / "kinematics.csv", kin)
+        written.append(run_dir / "kinematics.csv")
+    # metrics last: its presence says the analysis finished.
+    _atomic_write(run_dir / "metrics.json", json.dumps(_clean(result.metrics), indent=2) + "\n")
+    written.append(run_dir / "metrics.json")
+    return written
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``granmix analyse``; returns the exit code."""
+    from granmix.analysis import analyse_run
+    from granmix.parallel import world
+
+    comm = world(False if args.serial else None)
+    run_dir = Path(args.run_dir)
+    result = analyse_run(
+        run_dir, bins=args.bins, threshold=args.threshold, threshold_factor=args.threshold_factor,
+        blocks=args.blocks, t_start=args.t_start, t_end=args.t_end, kinematics=args.kinematics,
+        require_finished=not args.allow_unfinished, dumps=args.dump, comm=comm,
+    )
+    if result is None:
+        return 0
+    write_outputs(run_dir, result)
+    m = result.metrics
+    se = m["xbar_l_se"]
+    se_text = f"{se:.4f}" if se is not None and math.isfinite(se) else "n/a"
+    print(f"{run_dir}: xbar_l = {m['xbar_l']:.4f} +- {se_text} (offset {m['offset']:+.4f}, {m['class']}); "
+          f"{m['deposit']['n_particles']} deposited particles, {m['frames']['n']} frames, "
+          f"delta = {m['flowing_layer']['delta_m']:.4g} m; ranks {m['analysis_ranks']}")
+    return 0

@@ -1,0 +1,355 @@
+"""Local segregation kinematics in the flowing layer, for calibrating C_1 and C_2.
+
+Physics brief §7: inside the flowing layer, measure the local large-particle volume
+concentration ``c_l``, the shear rate ``du/dn`` and the segregation velocity ``w_l``
+(mean surface-normal velocity of the large particles minus the mixture's), binned
+along and normal to the free surface, each with counts and standard errors.
+
+Geometry.  In each frame the free surface is fitted by a straight line
+``z_s(x) = a + b x`` (heap surfaces are close to planar).  With
+``g = sqrt(1 + b^2)`` the unit tangent is ``t = (1, b) / g`` (pointing in +x, i.e.
+downslope for ``b < 0``) and the upward unit normal ``n = (-b, 1) / g``.  A particle at
+``(x, z)`` with velocity ``(vx, vz)`` has
+
+- along-surface coordinate ``s = (x + b (z - a)) / g``,
+- normal coordinate ``n = (z - a - b x) / g`` (0 at the surface, negative below),
+- along-surface velocity ``u = (vx + b vz) / g`` and normal velocity
+  ``w = (vz - b vx) / g``.
+
+Estimates.  Per frame and bin: ``c_l = V_l / V`` (volumes), the mixture velocities
+``u_mix``, ``w_mix`` are volume-weighted means over all particles, ``w_L`` the
+volume-weighted mean over the large ones, ``w_l = w_L - w_mix``; the shear rate is the
+normal derivative of ``u_mix`` between neighbouring normal bins (central differences,
+one-sided at the edges of the occupied range).  Over frames, each quantity is the mean
+of its per-frame values and its standard error is their standard deviation over the
+square root of the number of frames that had a value.  Frames are treated as
+independent samples, which holds when they are further apart in time than the
+velocity correlation time (a few collision times in dense flow); closer frames make
+the standard error optimistic.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from granmix.errors import AnalysisError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+__all__ = [
+    "FrameKinematics",
+    "Kinematics",
+    "fit_surface",
+    "frame_kinematics",
+    "combine_kinematics",
+]
+
+
+def _check_1d(name: str, a: np.ndarray, n: int | None = None) -> np.ndarray:
+    a = np.asarray(a)
+    if a.ndim != 1:
+        raise AnalysisError(f"{name} must be an (N,) array, got shape {a.shape}")
+    if n is not None and a.shape[0] != n:
+        raise AnalysisError(f"{name} must have length N = {n} like x, got {a.shape[0]}")
+    return a
+
+
+def fit_surface(x: np.ndarray, top: np.ndarray, edges: np.ndarray, rank: int = 3) -> tuple[float, float]:
+    """Fit the free surface ``z_s(x) = a + b x`` of one frame.
+
+    The surface height in each streamwise bin is the ``rank``-th highest particle top
+    (robust to a few bouncing particles); a least-squares line is fitted through the
+    bins that hold at least ``rank`` particles.
+
+    Parameters
+    ----------
+    x : (N,) ndarray
+        Streamwise positions (m).
+    top : (N,) ndarray
+        Particle tops ``z + r`` (m).
+    edges : (P + 1,) ndarray
+        Streamwise bin edges (m), increasing.
+    rank : int
+        Which highest top defines the bin's surface.
+
+    Returns
+    -------
+    a : float
+        Surface height at ``x = 0`` (m).
+    b : float
+        Surface slope ``dz_s/dx`` (dimensionless; negative when the surface falls away
+        from the feed).
+    """
+    from granmix.analysis import free_surface
+
+    x = _check_1d("x", x)
+    top = _check_1d("top", top, x.shape[0])
+    zs = free_surface(x, top, edges, rank=rank)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    ok = np.isfinite(zs)
+    if ok.sum() < 2:
+        raise AnalysisError(f"the free surface needs at least 2 streamwise bins holding {rank} "
+                            f"particles or more; found {int(ok.sum())}")
+    b, a = np.polyfit(centres[ok], zs[ok], 1)
+    return float(a), float(b)
+
+
+@dataclass(frozen=True)
+class FrameKinematics:
+    """Per-bin sums of one frame, shape (n_along, n_normal) each.
+
+    Attributes
+    ----------
+    timestep : int
+        The frame's step.
+    n_large, n_small : (A, M) ndarray of int64
+        Particle counts.
+    v_large, v_all : (A, M) ndarray
+        Particle volume sums (m^3).
+    vu_all : (A, M) ndarray
+        Sum of volume times along-surface velocity (m^4/s).
+    vw_all, vw_large : (A, M) ndarray
+        Sums of volume times surface-normal velocity, all and large (m^4/s).
+    """
+
+    timestep: int
+    n_large: np.ndarray
+    n_small: np.ndarray
+    v_large: np.ndarray
+    v_all: np.ndarray
+    vu_all: np.ndarray
+    vw_all: np.ndarray
+    vw_large: np.ndarray
+
+
+def frame_kinematics(
+    x: np.ndarray,
+    z: np.ndarray,
+    vx: np.ndarray,
+    vz: np.ndarray,
+    is_large: np.ndarray,
+    volume: np.ndarray,
+    surface: tuple[float, float],
+    along_edges: np.ndarray,
+    normal_edges: np.ndarray,
+    timestep: int = 0,
+) -> FrameKinematics:
+    """Bin one frame's particles along and normal to the free surface.
+
+    Parameters
+    ----------
+    x, z : (N,) ndarray
+        Particle centres (m).
+    vx, vz : (N,) ndarray
+        Velocities (m/s).
+    is_large : (N,) ndarray of bool
+        True for the large species.
+    volume : (N,) ndarray
+        Particle volumes (m^3).
+    surface : (float, float)
+        ``(a, b)`` of the surface line ``z_s = a + b x`` (m, dimensionless), see
+        :func:`fit_surface`.
+    along_edges : (A + 1,) ndarray
+        Edges of the along-surface coordinate ``s`` (m), increasing.
+    normal_edges : (M + 1,) ndarray
+        Edges of the normal coordinate ``n`` (m), increasing, normally ``<= 0``.
+    timestep : int
+        Recorded in the result.
+
+    Returns
+    -------
+    FrameKinematics
+    """
+    x = _check_1d("x", x)
+    n_part = x.shape[0]
+    z = _check_1d("z", z, n_part)
+    vx = _check_1d("vx", vx, n_part)
+    vz = _check_1d("vz", vz, n_part)
+    is_large = _check_1d("is_large", is_large, n_part).astype(bool)
+    volume = _check_1d("volume", volume, n_part)
+    along_edges = np.asarray(along_edges, dtype=float)
+    normal_edges = np.asarray(normal_edges, dtype=float)
+    for name, e in (("along_edges", along_edges), ("normal_edges", normal_edges)):
+        if e.ndim != 1 or e.size < 2 or np.any(np.diff(e) <= 0):
+            raise AnalysisError(f"{name} must be an increasing (K + 1,) array with K >= 1")
+    a, b = surface
+    g = np.hypot(1.0, b)
+    s = (x + b * (z - a)) / g
+    nn = (z - a - b * x) / g
+    u = (vx + b * vz) / g
+    w = (vz - b * vx) / g
+    na, nm = along_edges.size - 1, normal_edges.size - 1
+    ia = np.searchsorted(along_edges, s, side="right") - 1
+    im = np.searchsorted(normal_edges, nn, side="right") - 1
+    inside = (ia >= 0) & (ia < na) & (im >= 0) & (im < nm)
+    flat = (ia * nm + im)[inside]
+    vol = volume[inside]
+    lg = is_large[inside]
+    size = na * nm
+
+    def bsum(weights: np.ndarray | None, mask: np.ndarray | None = None) -> np.ndarray:
+        idx = flat if mask is None else flat[mask]
+        if weights is not None and mask is not None:
+            weights = weights[mask]
+        return np.bincount(idx, weights=weights, minlength=size).reshape(na, nm)
+
+    return FrameKinematics(
+        timestep=int(timestep),
+        n_large=bsum(None, lg).astype(np.int64),
+        n_small=bsum(None, ~lg).astype(np.int64),
+        v_large=bsum(vol, lg),
+        v_all=bsum(vol),
+        vu_all=bsum(vol * u[inside]),
+        vw_all=bsum(vol * w[inside]),
+        vw_large=bsum(vol * w[inside], lg),
+    )
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Local kinematics over a series of frames, arrays of shape (A, M).
+
+    Attributes
+    ----------
+    along_edges : (A + 1,) ndarray
+        Along-surface bin edges (m).
+    normal_edges : (M + 1,) ndarray
+        Surface-normal bin edges (m).
+    c_l, c_l_se : (A, M) ndarray
+        Large-particle volume concentration and its standard error.
+    u, u_se : (A, M) ndarray
+        Mixture along-surface velocity (m/s) and standard error.
+    shear_rate, shear_rate_se : (A, M) ndarray
+        ``du/dn`` (1/s) and standard error.
+    w_l, w_l_se : (A, M) ndarray
+        Segregation velocity of the large particles, positive away from the bed (m/s),
+        and standard error.
+    n_large, n_small : (A, M) ndarray of int64
+        Particle counts summed over frames.
+    n_frames : (A, M) ndarray of int64
+        Frames contributing a ``w_l`` value (both species present).
+    """
+
+    along_edges: np.ndarray
+    normal_edges: np.ndarray
+    c_l: np.ndarray
+    c_l_se: np.ndarray
+    u: np.ndarray
+    u_se: np.ndarray
+    shear_rate: np.ndarray
+    shear_rate_se: np.ndarray
+    w_l: np.ndarray
+    w_l_se: np.ndarray
+    n_large: np.ndarray
+    n_small: np.ndarray
+    n_frames: np.ndarray = field(repr=False)
+
+    def to_pandas(self) -> "pd.DataFrame":
+        """One row per bin: centres (m) and every quantity with its standard error."""
+        import pandas as pd
+
+        sc = 0.5 * (self.along_edges[1:] + self.along_edges[:-1])
+        nc = 0.5 * (self.normal_edges[1:] + self.normal_edges[:-1])
+        S, N = np.meshgrid(sc, nc, indexing="ij")
+        cols = {
+            "s_m": S.ravel(), "n_m": N.ravel(),
+            "n_large": self.n_large.ravel(), "n_small": self.n_small.ravel(),
+            "n_frames": self.n_frames.ravel(),
+            "c_l": self.c_l.ravel(), "c_l_se": self.c_l_se.ravel(),
+            "u_m_s": self.u.ravel(), "u_se_m_s": self.u_se.ravel(),
+            "shear_rate_1_s": self.shear_rate.ravel(), "shear_rate_se_1_s": self.shear_rate_se.ravel(),
+            "w_l_m_s": self.w_l.ravel(), "w_l_se_m_s": self.w_l_se.ravel(),
+        }
+        return pd.DataFrame(cols)
+
+
+def _mean_se(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean, standard error and count over axis 0, ignoring NaN (SE NaN below 2 values)."""
+    ok = np.isfinite(samples)
+    count = ok.sum(axis=0)
+    filled = np.where(ok, samples, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = filled.sum(axis=0) / count
+        dev = np.where(ok, samples - mean, 0.0)
+        var = (dev ** 2).sum(axis=0) / (count - 1)
+        se = np.sqrt(var / count)
+    mean = np.where(count > 0, mean, np.nan)
+    se = np.where(count > 1, se, np.nan)
+    return mean, se, count.astype(np.int64)
+
+
+def _normal_gradient(u: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """d u / d n along the last axis; central where both neighbours exist, else one-sided."""
+    grad = np.full(u.shape, np.nan)
+    m = u.shape[-1]
+    if m < 2:
+        return grad
+    for j in range(m):
+        lo, hi = j - 1, j + 1
+        if 0 <= lo and hi < m:
+            cen = (u[..., hi] - u[..., lo]) / (centres[hi] - centres[lo])
+        else:
+            cen = np.full(u.shape[:-1], np.nan)
+        fwd = (u[..., j + 1] - u[..., j]) / (centres[j + 1] - centres[j]) if j + 1 < m else np.full(u.shape[:-1], np.nan)
+        bwd = (u[..., j] - u[..., j - 1]) / (centres[j] - centres[j - 1]) if j >= 1 else np.full(u.shape[:-1], np.nan)
+        grad[..., j] = np.where(np.isfinite(cen), cen, np.where(np.isfinite(fwd), fwd, bwd))
+    return grad
+
+
+def combine_kinematics(
+    frames: Sequence[FrameKinematics],
+    along_edges: np.ndarray,
+    normal_edges: np.ndarray,
+) -> Kinematics:
+    """Combine per-frame sums into means and standard errors.
+
+    Parameters
+    ----------
+    frames : sequence of FrameKinematics
+        All with the bins given by the edges; combined in the order given (sort by
+        timestep for a reproducible result).
+    along_edges : (A + 1,) ndarray
+        Along-surface edges (m).
+    normal_edges : (M + 1,) ndarray
+        Normal edges (m).
+
+    Returns
+    -------
+    Kinematics
+    """
+    if not frames:
+        raise AnalysisError("segregation kinematics need at least one frame; got none")
+    along_edges = np.asarray(along_edges, dtype=float)
+    normal_edges = np.asarray(normal_edges, dtype=float)
+    shape = (along_edges.size - 1, normal_edges.size - 1)
+    for f in frames:
+        if f.v_all.shape != shape:
+            raise AnalysisError(f"frame {f.timestep} has bins of shape {f.v_all.shape}, expected {shape}")
+    v_all = np.stack([f.v_all for f in frames])
+    v_l = np.stack([f.v_large for f in frames])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        c = np.where(v_all > 0, v_l / v_all, np.nan)
+        u = np.where(v_all > 0, np.stack([f.vu_all for f in frames]) / v_all, np.nan)
+        w_mix = np.where(v_all > 0, np.stack([f.vw_all for f in frames]) / v_all, np.nan)
+        w_large = np.where(v_l > 0, np.stack([f.vw_large for f in frames]) / v_l, np.nan)
+    both = (v_l > 0) & (v_all - v_l > 0)
+    w_l = np.where(both, w_large - w_mix, np.nan)
+    centres = 0.5 * (normal_edges[1:] + normal_edges[:-1])
+    shear = _normal_gradient(u, centres)
+    c_m, c_se, _ = _mean_se(c)
+    u_m, u_se, _ = _mean_se(u)
+    g_m, g_se, _ = _mean_se(shear)
+    w_m, w_se, n_fr = _mean_se(w_l)
+    return Kinematics(
+        along_edges=along_edges, normal_edges=normal_edges,
+        c_l=c_m, c_l_se=c_se, u=u_m, u_se=u_se, shear_rate=g_m, shear_rate_se=g_se,
+        w_l=w_m, w_l_se=w_se,
+        n_large=np.sum([f.n_large for f in frames], axis=0).astype(np.int64),
+        n_small=np.sum([f.n_small for f in frames], axis=0).astype(np.int64),
+        n_frames=n_fr,
+    )

@@ -1,0 +1,280 @@
+"""Deterministic synthetic deposits, flowing layers and run directories.
+
+Every generator takes a ``seed`` and returns the same data for the same arguments.
+Each construction has an answer known in closed form, given in its docstring, so the
+tests can compare the analysis against it.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+D_SMALL = 0.002   # m
+D_LARGE = 0.003   # m
+RHO = 1000.0      # kg/m^3
+
+
+def sphere_volume(d: float | np.ndarray) -> float | np.ndarray:
+    """Volume (m^3) of a sphere of diameter d (m)."""
+    return np.pi / 6.0 * np.asarray(d) ** 3
+
+
+@dataclass(frozen=True)
+class Deposit:
+    """A synthetic deposit: (N,) arrays."""
+
+    x: np.ndarray          # m
+    z: np.ndarray          # m
+    is_large: np.ndarray   # bool
+    diameter: np.ndarray   # m
+
+    @property
+    def volume(self) -> np.ndarray:
+        return sphere_volume(self.diameter)
+
+
+def stratified(lo: float, hi: float, n: int, rng: np.random.Generator) -> np.ndarray:
+    """n positions in [lo, hi), one in each of n equal cells at a random place in it.
+
+    Any sub-interval of length ``l`` then holds ``n l / (hi - lo)`` positions to within one.
+    """
+    return lo + (np.arange(n) + rng.random(n)) * (hi - lo) / n
+
+
+def banded_deposit(c_l: float, mode: str, heap_length: float = 1.0, n_small: int = 20000,
+                   d_s: float = D_SMALL, d_l: float = D_LARGE, seed: int = 0) -> Deposit:
+    """Deposit whose large-particle volume fraction overall is ``c_l``.
+
+    mode "downstream": large particles fill ``[(1 - c_l) L, L]`` and small ones the rest,
+    with the same deposited volume per unit length everywhere, so (continuum)
+    ``xbar_l = 1 - c_l / 2``; "upstream": large fill ``[0, c_l L]``, ``xbar_l = c_l / 2``;
+    "uniform": both species spread over ``[0, L]``, ``xbar_l = 0.5``.
+    """
+    rng = np.random.default_rng(seed)
+    v_s, v_l = sphere_volume(d_s), sphere_volume(d_l)
+    v_total = n_small * v_s / (1.0 - c_l)
+    n_large = int(round(c_l * v_total / v_l))
+    L = heap_length
+    if mode == "downstream":
+        xl = stratified((1 - c_l) * L, L, n_large, rng)
+        xs = stratified(0.0, (1 - c_l) * L, n_small, rng)
+    elif mode == "upstream":
+        xl = stratified(0.0, c_l * L, n_large, rng)
+        xs = stratified(c_l * L, L, n_small, rng)
+    elif mode == "uniform":
+        xl = stratified(0.0, L, n_large, rng)
+        xs = stratified(0.0, L, n_small, rng)
+    else:
+        raise ValueError(mode)
+    x = np.concatenate([xs, xl])
+    is_large = np.concatenate([np.zeros(n_small, bool), np.ones(n_large, bool)])
+    diam = np.where(is_large, d_l, d_s)
+    z = rng.random(x.size) * 0.05
+    perm = rng.permutation(x.size)
+    return Deposit(x=x[perm], z=z[perm], is_large=is_large[perm], diameter=diam[perm])
+
+
+def ramp_deposit(bins: int = 20, heap_length: float = 1.0, volume_per_bin: float = 4e-6,
+                 c_lo: float = 0.1, c_hi: float = 0.6, d_s: float = D_SMALL, d_l: float = 0.004,
+                 seed: int = 0) -> tuple[Deposit, np.ndarray]:
+    """Deposit whose volume concentration rises linearly from ``c_lo`` to ``c_hi``.
+
+    Each bin receives whole particles numbering ``round(c_p V / v_l)`` large and
+    ``round((1 - c_p) V / v_s)`` small, placed inside the bin.  Returns the deposit and
+    the exact per-bin volume concentration realised by those counts, from which
+    ``xbar_l`` follows in closed form.  With ``d_l = 2 d_s`` the count fraction differs
+    strongly from the volume fraction, so a count-weighted analysis gives another answer.
+    """
+    rng = np.random.default_rng(seed)
+    v_s, v_l = sphere_volume(d_s), sphere_volume(d_l)
+    edges = np.linspace(0, heap_length, bins + 1)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    c_target = c_lo + (c_hi - c_lo) * centres / heap_length
+    xs, large, c_exact = [], [], np.empty(bins)
+    for p in range(bins):
+        nl = int(round(c_target[p] * volume_per_bin / v_l))
+        ns = int(round((1 - c_target[p]) * volume_per_bin / v_s))
+        c_exact[p] = nl * v_l / (nl * v_l + ns * v_s)
+        w = edges[p + 1] - edges[p]
+        xs.append(edges[p] + w * (0.01 + 0.98 * rng.random(nl + ns)))
+        large.append(np.r_[np.ones(nl, bool), np.zeros(ns, bool)])
+    x = np.concatenate(xs)
+    is_large = np.concatenate(large)
+    diam = np.where(is_large, d_l, d_s)
+    return Deposit(x=x, z=rng.random(x.size) * 0.05, is_large=is_large, diameter=diam), c_exact
+
+
+# --------------------------------------------------------------------------- flowing layers
+
+
+@dataclass(frozen=True)
+class LayerFrame:
+    x: np.ndarray
+    z: np.ndarray
+    vx: np.ndarray
+    vz: np.ndarray
+    is_large: np.ndarray
+    diameter: np.ndarray
+
+    @property
+    def volume(self) -> np.ndarray:
+        return sphere_volume(self.diameter)
+
+
+def flowing_layer_frames(n_frames: int = 30, n_particles: int = 4000, c_l: float = 0.4,
+                         shear_rate: float = 20.0, w_l: float = 0.004, depth: float = 0.02,
+                         length: float = 0.1, angle_deg: float = 25.0, a: float = 0.05,
+                         noise: float = 0.02, d_s: float = D_SMALL, d_l: float = D_LARGE,
+                         seed: int = 0) -> list[LayerFrame]:
+    """Frames of a flowing layer under the inclined surface ``z_s = a - tan(angle) x``.
+
+    In surface coordinates (``s`` along, ``n`` normal, ``n = 0`` at the surface,
+    ``-depth`` at the bed) the along-surface velocity is
+    ``u = shear_rate * (n + depth)``, so ``du/dn = shear_rate``; the large particles move
+    normal to the surface at ``w_l`` and the small ones at ``-c_l w_l / (1 - c_l)``, so
+    the volume-weighted mixture has zero mean normal velocity and the segregation
+    velocity is ``w_l``.  Each particle velocity carries Gaussian noise of standard
+    deviation ``noise`` (m/s) per component.  The large volume fraction is ``c_l``.
+
+    A particle's top sits at ``n + r <= 0``, so the third-highest top per bin lies
+    just below the surface line.
+    """
+    rng = np.random.default_rng(seed)
+    v_s, v_l = sphere_volume(d_s), sphere_volume(d_l)
+    frac_large_count = (c_l / v_l) / (c_l / v_l + (1 - c_l) / v_s)
+    b = -np.tan(np.radians(angle_deg))
+    g = np.hypot(1.0, b)
+    w_small = -c_l * w_l / (1 - c_l)
+    frames = []
+    for _ in range(n_frames):
+        is_large = rng.random(n_particles) < frac_large_count
+        diam = np.where(is_large, d_l, d_s)
+        r = diam / 2
+        s = rng.random(n_particles) * length * g
+        n = -r - rng.random(n_particles) * (depth - r)
+        u = shear_rate * (n + depth) + noise * rng.standard_normal(n_particles)
+        w = np.where(is_large, w_l, w_small) + noise * rng.standard_normal(n_particles)
+        # back to (x, z): position = (0, a) + s t + n nhat, t = (1, b)/g, nhat = (-b, 1)/g
+        x = (s - b * n) / g
+        z = a + (b * s + n) / g
+        vx = (u - b * w) / g
+        vz = (b * u + w) / g
+        frames.append(LayerFrame(x=x, z=z, vx=vx, vz=vz, is_large=is_large, diameter=diam))
+    return frames
+
+
+# --------------------------------------------------------------------------- run directories
+
+
+def write_frame(fh, timestep: int, ids: np.ndarray, types: np.ndarray, cols: dict[str, np.ndarray],
+                box: tuple[float, ...] = (0.0, 0.1, 0.0, 0.01, 0.0, 0.1)) -> None:
+    """Write one frame in LIGGGHTS dump-custom layout (``%g``, trailing spaces)."""
+    names = ["id", "type", *cols]
+    fh.write(f"ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{ids.size}\n"
+             f"ITEM: BOX BOUNDS ff ff ff\n{box[0]:g} {box[1]:g}\n{box[2]:g} {box[3]:g}\n{box[4]:g} {box[5]:g}\n"
+             f"ITEM: ATOMS {' '.join(names)} \n")
+    arrays = [ids, types, *cols.values()]
+    fmt = "%d %d " + " ".join(["%g"] * len(cols)) + " \n"
+    fh.write("".join(fmt % row for row in zip(*arrays)))
+
+
+def write_scene_json(run_dir: Path, heap_length: float, dt: float, c_feed_volume: float,
+                     d_s: float = D_SMALL, d_l: float = D_LARGE, rho_s: float = RHO,
+                     rho_l: float = RHO) -> None:
+    w = c_feed_volume * rho_l / (c_feed_volume * rho_l + (1 - c_feed_volume) * rho_s)
+    derived = {
+        "types": {"1": {"species": "small", "diameter": d_s, "density": rho_s},
+                  "2": {"species": "large", "diameter": d_l, "density": rho_l}},
+        "wall_type": 3,
+        "dt": dt, "steps_total": 0, "dump_every": 0, "dump_interval": 0.0, "restart_every": 0,
+        "heap_length": heap_length,
+        "bottom": {"angle_deg": 0.0, "z_at_feed": 0.0, "z_at_end": 0.0},
+        "feed_mass_fraction_large": w, "feed_volume_rate": 1e-5, "feed_mass_rate": 1e-2,
+    }
+    (run_dir / "scene.json").write_text(json.dumps({"name": "synthetic", "derived": derived}, indent=1))
+
+
+@dataclass(frozen=True)
+class SyntheticHeap:
+    """What a synthetic rising-heap run directory was built with."""
+
+    run_dir: Path
+    heap_length: float
+    c_feed: float
+    t_transient: float
+    times: np.ndarray        # frame times (s)
+    deposit_time: np.ndarray  # (N,) per particle id - 1
+    delta: float
+    xbar_steady: float
+
+
+def rising_heap_run(run_dir: Path, n_particles: int = 3000, n_frames: int = 16, c_feed: float = 0.3,
+                    heap_length: float = 0.1, t_total: float = 4.0, t_transient: float = 1.0,
+                    delta: float = 0.01, radius_column: bool = True, one_file: bool = False,
+                    gz: bool = False, seed: int = 0) -> SyntheticHeap:
+    """A run directory imitating a rising heap, with closed-form deposit statistics.
+
+    Particle ``i`` deposits at time ``t_i`` (uniform over ``[0, t_total]``).  During
+    the start-up transient (``t_i < t_transient``) deposit lands mixed in
+    ``[L/2, L]``; afterwards the heap rises evenly and is perfectly segregated
+    downstream: large particles land in ``[(1 - c) L, L]``, small ones in
+    ``[0, (1 - c) L]``, so the steady deposit has ``xbar_l = 1 - c/2`` (``c = 0.3``
+    puts the boundary on a bin edge of 20 bins: no binning error).  Before deposition
+    a particle flows for 0.5 s at 0.2 m/s in a layer of thickness ``delta`` above
+    the deposit surface; deposited particles move at 1e-4 m/s.  Frames are written
+    at ``t_k = k t_total / n_frames``, k = 1..n_frames; ``run.json`` is written last.
+    """
+    run_dir = Path(run_dir)
+    (run_dir / "post").mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    L = heap_length
+    dt = 1e-4
+    v_s, v_l = sphere_volume(D_SMALL), sphere_volume(D_LARGE)
+    p_large = (c_feed / v_l) / (c_feed / v_l + (1 - c_feed) / v_s)
+    is_large = rng.random(n_particles) < p_large
+    t_dep = np.sort(rng.random(n_particles)) * t_total
+    x = np.empty(n_particles)
+    tr = t_dep < t_transient
+    x[tr] = L * (0.5 + 0.5 * rng.random(tr.sum()))
+    st = ~tr
+    x[st & is_large] = L * ((1 - c_feed) + c_feed * rng.random((st & is_large).sum()))
+    x[st & ~is_large] = L * (1 - c_feed) * rng.random((st & ~is_large).sum())
+    rise = 0.01  # m/s
+    h = lambda t: 0.005 + rise * t  # noqa: E731  deposit surface height (m)
+    z_dep = h(t_dep) - 0.002 * rng.random(n_particles)
+    frac = rng.random(n_particles)
+    diam = np.where(is_large, D_LARGE, D_SMALL)
+    ids = np.arange(1, n_particles + 1)
+    types = np.where(is_large, 2, 1)
+    times = np.arange(1, n_frames + 1) * t_total / n_frames
+    write_scene_json(run_dir, L, dt, c_feed)
+    opener = gzip.open if gz else open
+    suffix = ".liggghts.gz" if gz else ".liggghts"
+    fh_all = opener(run_dir / "post" / f"dump.0{suffix}", "wt") if one_file else None
+    try:
+        for t in times:
+            step = int(round(t / dt))
+            present = t >= t_dep - 0.5
+            dep = t >= t_dep
+            zz = np.where(dep, z_dep, h(t) + 0.001 + (delta - 0.001) * frac)
+            speed = np.where(dep, 1e-4, 0.2)
+            cols = {"x": x[present], "y": np.full(present.sum(), 0.005), "z": zz[present],
+                    "vx": speed[present] * 0.8, "vz": -speed[present] * 0.6}
+            if radius_column:
+                cols["radius"] = diam[present] / 2
+            if one_file:
+                write_frame(fh_all, step, ids[present], types[present], cols)
+            else:
+                with opener(run_dir / "post" / f"dump.{step}{suffix}", "wt") as fh:
+                    write_frame(fh, step, ids[present], types[present], cols)
+    finally:
+        if fh_all is not None:
+            fh_all.close()
+    (run_dir / "run.json").write_text(json.dumps({"wall_time_s": 12.5, "ranks": 1}))
+    return SyntheticHeap(run_dir=run_dir, heap_length=L, c_feed=c_feed, t_transient=t_transient,
+                         times=times, deposit_time=t_dep, delta=delta, xbar_steady=1 - c_feed / 2)
