@@ -149,6 +149,7 @@ def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
     primes = liggghts_primes(run["seed"], 2 + sum(len(s["templates"]) for s in species))
     d_min = min(t["radius"] for s in species for t in s["templates"]) * 2.0
     return {
+        "template": "heap.liggghts.j2",
         "types": {str(s["type"]): {"species": s["species"], "diameter": s["diameter"], "density": s["density"]} for s in species},
         "species": species,
         "wall_type": wall_type,
@@ -214,8 +215,11 @@ def render_input(scene: Mapping[str, Any], derived: Mapping[str, Any], *, resume
     resume_from : str, optional
         Restart file (relative to the run directory) to continue from instead of a
         fresh start.
+
+    The template is ``derived["template"]``, so other scene kinds that extend
+    ``base.liggghts.j2`` reuse the runner and its resume logic unchanged.
     """
-    template = environment().get_template("heap.liggghts.j2")
+    template = environment().get_template(derived["template"])
     return template.render(scene=scene, d=derived, resume_from=resume_from)
 
 
