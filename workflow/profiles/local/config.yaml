@@ -1,0 +1,34 @@
+# Snakemake profile for one machine:  snakemake --profile workflow/profiles/local ...
+# Every entry is a long command-line option without its dashes; an option given on the
+# command line wins over the same entry here.
+
+# All cores of the reference machine (2). On a bigger workstation pass --cores N.
+cores: 2
+
+# MPI ranks take cores too: the simulation rule asks for as many threads as it has
+# ranks (`tasks`), so the local scheduler never runs more ranks than there are cores.
+# The launcher stays the rule's default, `mpiexec`, found on PATH; nothing is
+# overridden here.
+#
+# Running as root (containers, CI): Open MPI's mpiexec refuses to start as root
+# unless both OMPI_ALLOW_RUN_AS_ROOT=1 and OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 are set in
+# the environment. That is a property of the machine, not of the workflow, so it is
+# not set here; the test suite sets the two variables when it runs as root.
+
+# A case that fails (a diverging simulation, say) should not stop the other cases of
+# a grid; the summary waits for all of them and so is not made until it is fixed.
+keep-going: true
+
+# A run killed mid-way leaves its outputs marked incomplete; rerun those jobs instead
+# of stopping to ask.
+rerun-incomplete: true
+
+# Show each shell command as it runs, so a failing LIGGGHTS call can be repeated
+# by hand from the log.
+printshellcmds: true
+
+# Print the log of a failed job (every rule has one) at the end of the run.
+show-failed-logs: true
+
+# Local file systems show outputs at once; only a short grace period is needed.
+latency-wait: 5

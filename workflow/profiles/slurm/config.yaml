@@ -1,0 +1,69 @@
+# Snakemake profile for a SLURM cluster:  snakemake --profile workflow/profiles/slurm ...
+# Needs snakemake-executor-plugin-slurm (installed with granmix[workflow]). Run it on a
+# login node, inside tmux or screen: this process submits the jobs and follows them
+# to the end. Every entry is a long command-line option without its dashes; an option
+# given on the command line wins over the same entry here.
+
+# Each job becomes one `sbatch` submission; inside it, the rule runs through the
+# plugin's job-step executor.
+executor: slurm
+
+# At most this many jobs queued or running at once. A grid has one simulation per
+# case; 100 keeps a paper grid (62 cases) in the queue at once without flooding it.
+jobs: 100
+
+# Resources every job gets unless its rule says otherwise. Fill in the two
+# placeholders for your site (`sinfo -s` lists partitions, `sacctmgr show assoc user=$USER`
+# your accounts). Left out, the plugin uses the cluster's default partition and
+# submits without an account, which is what a site without accounting expects.
+default-resources:
+  # slurm_partition: "compute"
+  # slurm_account: "my_project"
+  #
+  # Wall time in minutes for jobs whose rule gives none (rendering, analysis, figures:
+  # seconds to a few minutes each). The simulation rule sets its own runtime from the
+  # case size; see workflow/rules/simulate.smk.
+  runtime: 30
+  # Memory in MB per job. Analysis reads one case's dumps at a time and figures are
+  # small; 2 GB leaves room for the largest (paper) dumps. The simulation rule sets
+  # its own from the particle count.
+  mem_mb: 2000
+
+# The simulation rule runs `{resources.mpi} -n {resources.tasks} liggghts ...`.
+set-resources:
+  simulate:
+    # On SLURM the ranks are started by `srun` inside the job's allocation
+    # (--ntasks = tasks), not by mpiexec. `--mpi=pmix` is needed because Debian's (and
+    # most distributions') Open MPI 4 is built against PMIx and not against Slurm's
+    # PMI2: with plain `srun` (MpiDefault=none) every rank fails in MPI_Init
+    # ("OPAL ERROR: Unreachable"). Slurm's pmix plugin loads libpmix.so at run time; on
+    # Debian that file comes with libpmix-dev, without which srun reports
+    # "can not load PMIx library". If your site sets MpiDefault=pmix you may write
+    # just "srun"; `srun --mpi=list` shows what the site offers. Where srun cannot
+    # start Open MPI at all, "mpirun" also works here: inside an allocation it reads
+    # the task count and hosts from SLURM itself.
+    mpi: "srun --mpi=pmix"
+    # Locally the rule asks for one thread per rank so ranks count against the
+    # cores; on SLURM that would become --cpus-per-task = tasks and double-book the
+    # CPUs. One CPU per task (rank) is what LIGGGHTS uses.
+    cpus_per_task: 1
+
+# Give a failed job one more chance: a node failure or a simulation that hit its time
+# limit is resubmitted, and a long LIGGGHTS run resumes from its restart file.
+retries: 1
+
+# On a shared file system an output may appear on the login node some seconds after
+# the job that wrote it has ended; wait up to a minute before calling it missing.
+latency-wait: 60
+
+# A case that fails should not stop the other cases of a grid.
+keep-going: true
+
+# Jobs killed by the scheduler leave incomplete outputs; rerun them on the next
+# invocation instead of stopping to ask.
+rerun-incomplete: true
+
+# Show each shell command, and the log of any failed job at the end of the run.
+printshellcmds: true
+show-failed-logs: true
+
