@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 import shlex
 import subprocess
 import sys
@@ -38,13 +39,16 @@ class Workflow:
     """A workflow to run under both profiles and what to compare in its summaries.
 
     ``key`` names the case-id column of ``results/<grid>/summary.csv``; ``compare``
-    the columns that must be equal between the runs (wall times, say, are not).
+    the columns that must be equal between the runs (wall times, say, are not);
+    ``engine_logs`` is a glob, relative to the working directory, matching the
+    LIGGGHTS log of every case, which tells on how many ranks the case ran.
     """
 
     snakefile: Path
     configfile: Path
     key: str
     compare: tuple[str, ...]
+    engine_logs: str
     timeout: float  # seconds, per run
 
 
@@ -53,6 +57,7 @@ TOY = Workflow(
     configfile=REPO / "tests" / "slurm" / "toy" / "config.yaml",
     key="case",
     compare=("gravity", "zmean"),
+    engine_logs="runs/*/liggghts.log",
     timeout=300,
 )
 PROJECT = Workflow(
@@ -60,6 +65,7 @@ PROJECT = Workflow(
     configfile=REPO / "workflow" / "config" / "test.yaml",
     key="id",
     compare=("xbar_l",),
+    engine_logs="runs/*/log.liggghts",
     timeout=1200,
 )
 
@@ -221,6 +227,13 @@ def test_slurm_run_equals_local_run(slurm_cluster: Cluster, tmp_path: Path) -> N
     assert proc.returncode == 0, _failure("the local run", proc, local)
     print(f"\nSLURM run: {submitted} jobs in {slurm_seconds:.1f} s; "
           f"local run: {local_seconds:.1f} s")
+
+    for workdir in (on_slurm, local):
+        logs = sorted(workdir.glob(WORKFLOW.engine_logs))
+        assert logs, f"no LIGGGHTS logs match {WORKFLOW.engine_logs} in {workdir}"
+        for log in logs:
+            ranks = re.findall(r"^Loop time of \S+ on (\d+) procs", log.read_text(), re.M)
+            assert ranks and set(ranks) == {"2"}, f"{log}: ran on {ranks or 'no'} ranks, not 2"
 
     slurm_tables, local_tables = _summaries(on_slurm), _summaries(local)
     assert local_tables, "the local run wrote no results/<grid>/summary.csv"

@@ -232,7 +232,8 @@ logs() {
 
 up() {
   local t0=$SECONDS
-  [[ $(id -u) == 0 ]] || die "up needs root (slurmd runs jobs as their owner)"
+  [[ $(id -u) == 0 ]] \
+    || die "up needs root (slurmd starts jobs as their owner); run the SLURM tests as root or deselect them with -m 'not slurm'"
   install_packages
   mkdir -p "$LOG"
   CONFIG_CHANGED=0
