@@ -20,7 +20,9 @@ Estimates.  Per frame and bin: ``c_l = V_l / V`` (volumes), the mixture velociti
 ``u_mix``, ``w_mix`` are volume-weighted means over all particles, ``w_L`` the
 volume-weighted mean over the large ones, ``w_l = w_L - w_mix``; the shear rate is the
 normal derivative of ``u_mix`` between neighbouring normal bins (central differences,
-one-sided at the edges of the occupied range).  Over frames, each quantity is the mean
+one-sided at the edges of the occupied range), taken at the bins' volume-weighted
+mean ``n`` rather than their centres, because the bin at the free surface (and at
+the bottom of the binned range) is only partly filled by particle centres.  Over frames, each quantity is the mean
 of its per-frame values and its standard error is their standard deviation over the
 square root of the number of frames that had a value.  Frames are treated as
 independent samples, which holds when they are further apart in time than the
@@ -113,6 +115,8 @@ class FrameKinematics:
         Particle volume sums (m^3).
     vu_all : (A, M) ndarray
         Sum of volume times along-surface velocity (m^4/s).
+    vn_all : (A, M) ndarray
+        Sum of volume times normal coordinate (m^4).
     vw_all, vw_large : (A, M) ndarray
         Sums of volume times surface-normal velocity, all and large (m^4/s).
     """
@@ -123,6 +127,7 @@ class FrameKinematics:
     v_large: np.ndarray
     v_all: np.ndarray
     vu_all: np.ndarray
+    vn_all: np.ndarray
     vw_all: np.ndarray
     vw_large: np.ndarray
 
@@ -205,6 +210,7 @@ def frame_kinematics(
         v_large=bsum(vol, lg),
         v_all=bsum(vol),
         vu_all=bsum(vol * u[inside]),
+        vn_all=bsum(vol * nn[inside]),
         vw_all=bsum(vol * w[inside]),
         vw_large=bsum(vol * w[inside], lg),
     )
@@ -283,21 +289,21 @@ def _mean_se(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return mean, se, count.astype(np.int64)
 
 
-def _normal_gradient(u: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """d u / d n along the last axis; central where both neighbours exist, else one-sided."""
+def _normal_gradient(u: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """d u / d n along the last axis, with u and its abscissa n of the same shape;
+    central where both neighbours exist, else one-sided; NaN where u is NaN."""
     grad = np.full(u.shape, np.nan)
     m = u.shape[-1]
     if m < 2:
         return grad
-    for j in range(m):
-        lo, hi = j - 1, j + 1
-        if 0 <= lo and hi < m:
-            cen = (u[..., hi] - u[..., lo]) / (centres[hi] - centres[lo])
-        else:
-            cen = np.full(u.shape[:-1], np.nan)
-        fwd = (u[..., j + 1] - u[..., j]) / (centres[j + 1] - centres[j]) if j + 1 < m else np.full(u.shape[:-1], np.nan)
-        bwd = (u[..., j] - u[..., j - 1]) / (centres[j] - centres[j - 1]) if j >= 1 else np.full(u.shape[:-1], np.nan)
-        grad[..., j] = np.where(np.isfinite(cen), cen, np.where(np.isfinite(fwd), fwd, bwd))
+    nan = np.full(u.shape[:-1], np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for j in range(m):
+            cen = (u[..., j + 1] - u[..., j - 1]) / (n[..., j + 1] - n[..., j - 1]) if 0 < j < m - 1 else nan
+            fwd = (u[..., j + 1] - u[..., j]) / (n[..., j + 1] - n[..., j]) if j + 1 < m else nan
+            bwd = (u[..., j] - u[..., j - 1]) / (n[..., j] - n[..., j - 1]) if j >= 1 else nan
+            g = np.where(np.isfinite(cen), cen, np.where(np.isfinite(fwd), fwd, bwd))
+            grad[..., j] = np.where(np.isfinite(u[..., j]), g, np.nan)
     return grad
 
 
@@ -335,12 +341,12 @@ def combine_kinematics(
     with np.errstate(invalid="ignore", divide="ignore"):
         c = np.where(v_all > 0, v_l / v_all, np.nan)
         u = np.where(v_all > 0, np.stack([f.vu_all for f in frames]) / v_all, np.nan)
+        n_mean = np.where(v_all > 0, np.stack([f.vn_all for f in frames]) / v_all, np.nan)
         w_mix = np.where(v_all > 0, np.stack([f.vw_all for f in frames]) / v_all, np.nan)
         w_large = np.where(v_l > 0, np.stack([f.vw_large for f in frames]) / v_l, np.nan)
     both = (v_l > 0) & (v_all - v_l > 0)
     w_l = np.where(both, w_large - w_mix, np.nan)
-    centres = 0.5 * (normal_edges[1:] + normal_edges[:-1])
-    shear = _normal_gradient(u, centres)
+    shear = _normal_gradient(u, n_mean)
     c_m, c_se, _ = _mean_se(c)
     u_m, u_se, _ = _mean_se(u)
     g_m, g_se, _ = _mean_se(shear)

@@ -216,7 +216,7 @@ class SyntheticHeap:
 def rising_heap_run(run_dir: Path, n_particles: int = 3000, n_frames: int = 16, c_feed: float = 0.3,
                     heap_length: float = 0.1, t_total: float = 4.0, t_transient: float = 1.0,
                     delta: float = 0.01, radius_column: bool = True, one_file: bool = False,
-                    gz: bool = False, seed: int = 0) -> SyntheticHeap:
+                    gz: bool = False, mode: str = "downstream", seed: int = 0) -> SyntheticHeap:
     """A run directory imitating a rising heap, with closed-form deposit statistics.
 
     Particle ``i`` deposits at time ``t_i`` (uniform over ``[0, t_total]``).  During
@@ -224,7 +224,8 @@ def rising_heap_run(run_dir: Path, n_particles: int = 3000, n_frames: int = 16, 
     ``[L/2, L]``; afterwards the heap rises evenly and is perfectly segregated
     downstream: large particles land in ``[(1 - c) L, L]``, small ones in
     ``[0, (1 - c) L]``, so the steady deposit has ``xbar_l = 1 - c/2`` (``c = 0.3``
-    puts the boundary on a bin edge of 20 bins: no binning error).  Before deposition
+    puts the boundary on a bin edge of 20 bins: no binning error).  With
+    ``mode="mixed"`` both species land anywhere on the heap: ``xbar_l = 1/2``.  Before deposition
     a particle flows for 0.5 s at 0.2 m/s in a layer of thickness ``delta`` above
     the deposit surface; deposited particles move at 1e-4 m/s.  Frames are written
     at ``t_k = k t_total / n_frames``, k = 1..n_frames; ``run.json`` is written last.
@@ -242,8 +243,13 @@ def rising_heap_run(run_dir: Path, n_particles: int = 3000, n_frames: int = 16, 
     tr = t_dep < t_transient
     x[tr] = L * (0.5 + 0.5 * rng.random(tr.sum()))
     st = ~tr
-    x[st & is_large] = L * ((1 - c_feed) + c_feed * rng.random((st & is_large).sum()))
-    x[st & ~is_large] = L * (1 - c_feed) * rng.random((st & ~is_large).sum())
+    if mode == "downstream":
+        x[st & is_large] = L * ((1 - c_feed) + c_feed * rng.random((st & is_large).sum()))
+        x[st & ~is_large] = L * (1 - c_feed) * rng.random((st & ~is_large).sum())
+    elif mode == "mixed":
+        x[st] = L * rng.random(st.sum())
+    else:
+        raise ValueError(mode)
     rise = 0.01  # m/s
     h = lambda t: 0.005 + rise * t  # noqa: E731  deposit surface height (m)
     z_dep = h(t_dep) - 0.002 * rng.random(n_particles)
@@ -277,4 +283,5 @@ def rising_heap_run(run_dir: Path, n_particles: int = 3000, n_frames: int = 16, 
             fh_all.close()
     (run_dir / "run.json").write_text(json.dumps({"wall_time_s": 12.5, "ranks": 1}))
     return SyntheticHeap(run_dir=run_dir, heap_length=L, c_feed=c_feed, t_transient=t_transient,
-                         times=times, deposit_time=t_dep, delta=delta, xbar_steady=1 - c_feed / 2)
+                         times=times, deposit_time=t_dep, delta=delta,
+                         xbar_steady=1 - c_feed / 2 if mode == "downstream" else 0.5)
