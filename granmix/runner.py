@@ -101,8 +101,20 @@ def _max_logged_step(log: Path) -> int:
     return best
 
 
-class _Segment:
-    """Book-keeping of one LIGGGHTS process: what its output said."""
+class LogMonitor:
+    """Reads LIGGGHTS screen output line by line and keeps what granmix checks.
+
+    Attributes
+    ----------
+    failure : str or None
+        Why the run must be failed, once a line shows it.
+    step, atoms : int
+        Step and particle count of the newest thermo line.
+    thermo : list of tuple
+        ``(step, atoms)`` of every thermo line.
+    loop, split : dict
+        The closing ``Loop time`` figures and the Pair/Neigh/Comm/Outpt/Other split (s).
+    """
 
     def __init__(self, steps_total: int) -> None:
         self.steps_total = steps_total
@@ -116,6 +128,7 @@ class _Segment:
         self.loop: dict[str, float] = {}
         self.split: dict[str, float] = {}
         self.dangerous_builds = 0
+        self.thermo: list[tuple[int, int]] = []
 
     def feed(self, line: str) -> None:
         self.tail.append(line.rstrip("\n"))
@@ -128,6 +141,7 @@ class _Segment:
         if match:
             self.step = int(match.group(1))
             self.atoms = int(match.group(2))
+            self.thermo.append((self.step, self.atoms))
             values = [match.group(3), match.group(4)]
             if self.failure is None and any(not math.isfinite(_to_float(v)) for v in values):
                 self.failure = f"a thermo value is not finite at step {self.step}: {text}"
@@ -167,7 +181,7 @@ def _write_json_atomic(path: Path, data: Any) -> None:
     os.replace(tmp, path)
 
 
-def _stream(proc: subprocess.Popen[str], log: Any, seg: _Segment, bar: Any, segments_path: Path, book: dict[str, Any]) -> None:
+def _stream(proc: subprocess.Popen[str], log: Any, seg: LogMonitor, bar: Any, segments_path: Path, book: dict[str, Any]) -> None:
     last_save = 0.0
     assert proc.stdout is not None
     for line in proc.stdout:
@@ -241,7 +255,7 @@ def run(
         text = render_input(scene, derived, resume_from=str(resume[1].relative_to(out)))
         (out / infile).write_text(text)
     cmd = launcher_command(ranks, mpi, liggghts, infile)
-    seg = _Segment(derived["steps_total"])
+    seg = LogMonitor(derived["steps_total"])
     book = {"t0": time.monotonic(), "segments": segments, "current": {"start_step": start_step, "step": start_step, "wall_s": 0.0, "ranks": ranks}}
     bar = _progress_bar(derived["steps_total"], start_step, progress)
     with (out / "log.liggghts").open("a") as log:
@@ -279,6 +293,8 @@ def run(
             f"({shortfall:.1%} short, at most {MAX_INSERTION_SHORTFALL:.0%} allowed)",
             tail,
         )
+    if scene["outputs"]["compress_dumps"]:
+        compress_dumps(out / "post")
     result = {
         "status": "complete",
         "wall_time_s": sum(s["wall_s"] for s in segments),
@@ -296,6 +312,23 @@ def run(
     }
     _write_json_atomic(done, result)
     return result
+
+
+def compress_dumps(post: Path) -> list[Path]:
+    """Gzip every finished ``dump.*.liggghts`` in ``post`` (atomically, one by one)."""
+    import gzip
+    import shutil
+
+    written = []
+    for path in sorted(post.glob("dump.*.liggghts")):
+        target = path.with_name(path.name + ".gz")
+        tmp = target.with_name(target.name + ".in_progress")
+        with path.open("rb") as src, gzip.open(tmp, "wb", compresslevel=3) as dst:
+            shutil.copyfileobj(src, dst)
+        os.replace(tmp, target)
+        path.unlink()
+        written.append(target)
+    return written
 
 
 def expected_inserted_mass(derived: dict[str, Any], last_insert_step: int) -> float:

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from granmix.errors import SimulationError
-from granmix.runner import _Segment, launcher_command, newest_complete_restart, run
+from granmix.runner import LogMonitor, launcher_command, newest_complete_restart, run
 from granmix.scenes import load_run, render
 
 pytestmark = pytest.mark.liggghts
@@ -133,10 +133,10 @@ def test_blocked_feed_fails(tmp_path: Path, liggghts_exe: str) -> None:
 
 
 def test_non_finite_thermo_is_a_failure() -> None:
-    seg = _Segment(100)
+    seg = LogMonitor(100)
     seg.feed("      40      120      nan      0.5\n")
     assert seg.failure is not None and "not finite" in seg.failure
-    seg = _Segment(100)
+    seg = LogMonitor(100)
     seg.feed("      40      120      1.5e-3      0.5\n")
     assert seg.failure is None and seg.step == 40 and seg.atoms == 120
 
@@ -153,3 +153,14 @@ def test_finished_run_is_not_rerun(tmp_path: Path, liggghts_exe: str) -> None:
     again = run(out, liggghts=liggghts_exe, progress=False)
     assert again == json.loads((out / "run.json").read_text()) == first
     assert (out / "log.liggghts").stat().st_size == log_size
+
+
+def test_compressed_dumps_after_the_run(tmp_path: Path, liggghts_exe: str) -> None:
+    import gzip
+
+    out = render("tiny", tmp_path / "gz", overrides={"run": {"duration": 0.1, "dump_interval": 0.05}, "outputs": {"compress_dumps": True}})
+    run(out, liggghts=liggghts_exe, progress=False)
+    names = sorted(p.name for p in (out / "post").iterdir())
+    assert names and all(n.endswith(".liggghts.gz") for n in names)
+    with gzip.open(out / "post" / names[-1], "rt") as fh:
+        assert fh.readline().startswith("ITEM: TIMESTEP")

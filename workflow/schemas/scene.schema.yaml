@@ -223,5 +223,8 @@ properties:
     properties:
       compress_dumps:
         type: boolean
-        description: Write gzipped dump files (dump.*.liggghts.gz).
+        description: >
+          Gzip the dump files (dump.*.liggghts.gz) once the run has finished. The Debian
+          LIGGGHTS build cannot write gzipped dumps itself, so granmix compresses them
+          after the run; the dump reader reads both forms.
         default: false

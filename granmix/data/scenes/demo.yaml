@@ -6,7 +6,7 @@ geometry:
   width: 0.1
   gap: 0.01
 run:
-  duration: 3
+  duration: 2.5
   dump_interval: 0.1
   restart_interval: 1
   thermo_interval: 0.02
