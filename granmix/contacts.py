@@ -19,7 +19,7 @@ Examples
 >>> m = 1000.0 * math.pi / 6 * 0.002**3          # a 2 mm sphere of 1000 kg/m^3, kg
 >>> c = pair_constants(m, m, t_c=5e-4, restitution=0.2, kt_over_kn=2 / 7)
 >>> round(c.k_n, 3), round(c.gamma_n, 2)
-(69.562, 6437.75)
+(104.384, 6437.75)
 >>> round(collision_time(c.k_n, c.gamma_n, m / 2), 10)
 0.0005
 """

@@ -256,7 +256,11 @@ def run(
         (out / infile).write_text(text)
     cmd = launcher_command(ranks, mpi, liggghts, infile)
     seg = LogMonitor(derived["steps_total"])
-    book = {"t0": time.monotonic(), "segments": segments, "current": {"start_step": start_step, "step": start_step, "wall_s": 0.0, "ranks": ranks}}
+    book: dict[str, Any] = {
+        "t0": time.monotonic(),
+        "segments": segments,
+        "current": {"start_step": start_step, "step": start_step, "wall_s": 0.0, "ranks": ranks},
+    }
     bar = _progress_bar(derived["steps_total"], start_step, progress)
     with (out / "log.liggghts").open("a") as log:
         log.write(f"# granmix run: {' '.join(cmd)} (from step {start_step})\n")
