@@ -5,9 +5,10 @@ Physics brief §5.  The steps, each a function here:
 1. **Flowing layer** (:func:`free_surface`, :func:`flowing_layer_bottom`).  A particle
    is *flowing* when its in-plane speed ``sqrt(vx^2 + vz^2)`` is at least
    ``v_th = f * sqrt(g d_s)`` (default ``f = 0.1``; ``d_s`` the small diameter), else
-   *slow*.  In each streamwise bin, the free surface is the third-highest particle top
-   ``z + r`` and the bottom of the flowing layer the 5th percentile of the heights of
-   the flowing particles (at least three needed).  ``delta`` is their difference,
+   *slow*.  In each streamwise bin, the free surface is the top of the dense column
+   (the equivalent solid height where the volume per slice falls below half its bulk
+   value) and the bottom of the flowing layer the 5th percentile of the heights of the
+   flowing particles below the surface (at least three needed).  ``delta`` is their difference,
    converted to a depth normal to the surface with the fitted surface angle.
 2. **Deposition time** (:func:`deposition_steps`).  Particles are followed by id
    across frames; a particle's deposition step is the first dump from which it is slow
@@ -214,32 +215,94 @@ def _kth_in_bins(values: np.ndarray, idx: np.ndarray, nb: int, k_of_count: Any, 
     return out
 
 
-def free_surface(x: np.ndarray, top: np.ndarray, edges: np.ndarray, rank: int = 3) -> np.ndarray:
-    """Free-surface height in each streamwise bin.
+def free_surface(x: np.ndarray, z: np.ndarray, volume: np.ndarray, edges: np.ndarray,
+                 slice_thickness: float, fraction: float = 0.5) -> np.ndarray:
+    """Free-surface height in each streamwise bin, from the solid volume per height.
+
+    In each bin the particle volume is histogrammed in horizontal slices of thickness
+    ``h`` (by particle centre), on a grid of multiples of ``h``.  The dense column is
+    the run of slices holding at least ``fraction`` of the bulk value, starting from
+    the lowest such slice and ending at the first two consecutive slices below it; the bulk value is the median over the run's
+    inner slices (found iteratively from the 90th percentile of the occupied slices).
+    With ``j`` the top slice of the run, the surface is the equivalent solid height
+    ``z_lo(j) + h (v_j + v_{j+1}) / v_bulk``.  For a column of uniform packing up to
+    height ``H`` this returns ``H`` exactly.  Material above a dilute gap (particles
+    packed in the feed insertion region, a falling feed stream, bouncing particles) is
+    not part of the column and does not move it.
 
     Parameters
     ----------
-    x : (N,) ndarray
-        Streamwise positions (m).
-    top : (N,) ndarray
-        Particle tops ``z + r`` (m).
+    x, z : (N,) ndarray
+        Particle centres (m).
+    volume : (N,) ndarray
+        Particle volumes (m^3).
     edges : (P + 1,) ndarray
-        Bin edges (m).
-    rank : int
-        The surface is the ``rank``-th highest top in the bin, so that one or two
-        bouncing particles do not lift it.
+        Streamwise bin edges (m).
+    slice_thickness : float
+        ``h`` (m); about one large diameter.
+    fraction : float
+        Fraction of the bulk volume per slice that counts as dense.
 
     Returns
     -------
     (P,) ndarray
-        Surface height (m); NaN where a bin holds fewer than ``rank`` particles.
+        Surface height (m); NaN where a bin holds no dense column.
     """
     x = _check_1d("x", x)
-    top = _check_1d("top", top, x.shape[0])
-    if rank < 1:
-        raise AnalysisError(f"rank must be >= 1, got {rank}")
+    z = _check_1d("z", z, x.shape[0])
+    volume = _check_1d("volume", volume, x.shape[0])
+    if not slice_thickness > 0:
+        raise AnalysisError(f"slice_thickness must be > 0 m, got {slice_thickness}")
+    if not 0 < fraction < 1:
+        raise AnalysisError(f"fraction must be in (0, 1), got {fraction}")
+    nb = edges.size - 1
+    out = np.full(nb, np.nan)
     idx = _bin_index(x, edges)
-    return _kth_in_bins(top, idx, edges.size - 1, lambda c: c - rank, rank)
+    ok = (idx >= 0) & np.isfinite(z)
+    if not ok.any():
+        return out
+    h = float(slice_thickness)
+    z0 = math.floor(float(np.min(z[ok])) / h) * h  # slices on a fixed grid, multiples of h
+    js = np.floor((z[ok] - z0) / h).astype(np.int64)
+    ns = int(js.max()) + 2
+    hist = np.bincount(idx[ok] * ns + js, weights=volume[ok], minlength=nb * ns).reshape(nb, ns)
+    for p in range(nb):
+        v = hist[p]
+        occ = np.flatnonzero(v > 0)
+        if occ.size == 0:
+            continue
+        bulk = float(np.percentile(v[occ], 90))
+        top = -1
+        for _ in range(3):
+            lo, top = _dense_run(v, fraction * bulk)
+            if top < 0:
+                break
+            run = v[lo:top + 1]
+            new_bulk = float(np.median(run[1:-1])) if run.size >= 3 else float(run.max())
+            if new_bulk == bulk:
+                break
+            bulk = new_bulk
+        if top < 0 or not bulk > 0:
+            continue
+        above = v[top + 1] if top + 1 < ns else 0.0
+        out[p] = z0 + top * h + h * (v[top] + above) / bulk
+    return out
+
+
+def _dense_run(v: np.ndarray, limit: float) -> tuple[int, int]:
+    """First and last slice of the run of slices >= limit that starts at the lowest such
+    slice and ends below the first two consecutive slices under the limit (a single
+    thin slice is counting noise: a slice holds only a handful of particles);
+    (-1, -1) if there is none."""
+    dense = v >= limit
+    if not dense.any():
+        return -1, -1
+    lo = int(np.argmax(dense))
+    d = dense[lo:]
+    gap2 = np.flatnonzero(~d[:-1] & ~d[1:]) if d.size >= 2 else np.zeros(0, dtype=np.int64)
+    end = int(gap2[0]) if gap2.size else d.size
+    top = lo + int(np.flatnonzero(d[:end]).max())
+    return lo, top
 
 
 def flowing_layer_bottom(x: np.ndarray, z: np.ndarray, flowing: np.ndarray, edges: np.ndarray,
@@ -693,13 +756,16 @@ def analyse_run(
             step = frame.timestep
             first_seen[ids] = np.minimum(first_seen[ids], step)
             zb = np.empty((thresholds.size, bins))
+            vol = 4.0 / 3.0 * np.pi * r ** 3
+            zs = free_surface(x, z, vol, edges, scene.d_large)
+            ok = np.isfinite(zs)
+            pb = _bin_index(x.copy(), edges)
+            zs_of = np.where(pb >= 0, zs[np.clip(pb, 0, bins - 1)], np.nan)
+            under = ~(z > zs_of)  # at or below the surface (NaN surface: keep)
             for k, vt in enumerate(thresholds):
                 fl = speed >= vt
                 last_flow[k, ids[fl]] = step
-                zb[k] = flowing_layer_bottom(x, z, fl, edges)
-            top = z + r
-            zs = free_surface(x, top, edges)
-            ok = np.isfinite(zs)
+                zb[k] = flowing_layer_bottom(x, z, fl & under, edges)
             slope = float(np.polyfit(0.5 * (edges[1:] + edges[:-1])[ok], zs[ok], 1)[0]) if ok.sum() >= 2 else float("nan")
             kin = None
             if kinematics and ok.sum() >= 2:
@@ -707,7 +773,7 @@ def analyse_run(
 
                 b, a = np.polyfit(0.5 * (edges[1:] + edges[:-1])[ok], zs[ok], 1)
                 lg = large_of_type[types]
-                kin = frame_kinematics(x, z, vx, vz, lg, 4.0 / 3.0 * np.pi * r ** 3, (float(a), float(b)),
+                kin = frame_kinematics(x, z, vx, vz, lg, vol, (float(a), float(b)),
                                        k_along, k_normal, timestep=step)
             stats.append(_FrameStats(step, zs, zb, slope, int(ids.size), n_unknown, kin))
             if last_frame is None or step > last_frame["timestep"]:
@@ -906,9 +972,10 @@ def _finish(run_dir: Path, scene: SceneInfo, run_info: dict[str, Any], edges: np
         "xbar_l_whole_deposit": xbar_all,
         "windows": series,
         "flowing_layer": {
-            "criterion": ("flowing: in-plane speed sqrt(vx^2 + vz^2) >= v_th; free surface: third-highest "
-                          "particle top per streamwise bin; flowing-layer bottom: 5th percentile of the "
-                          "flowing particles' heights per bin"),
+            "criterion": ("flowing: in-plane speed sqrt(vx^2 + vz^2) >= v_th; free surface per streamwise "
+                          "bin: equivalent solid height of the dense column (slices of one large diameter "
+                          "holding at least half the bulk volume); flowing-layer bottom: 5th percentile of "
+                          "the heights of flowing particles below the surface, per bin"),
             "threshold_m_s": float(thresholds[0]),
             "threshold_rule": (f"{threshold_factor} * sqrt(g d_s)" if default_threshold else "given"),
             "delta_m": dv * cosang if math.isfinite(dv) else float("nan"),

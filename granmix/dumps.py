@@ -59,7 +59,7 @@ __all__ = [
 ]
 
 #: Bytes read from the file at a time; the reader's working memory beyond the frame.
-CHUNK_BYTES: int = 32 * 1024 * 1024
+CHUNK_BYTES: int = 8 * 1024 * 1024
 
 _DUMP_NAME = re.compile(r"^dump\.(\d+)\.liggghts(\.gz)?$")
 
@@ -410,7 +410,8 @@ def _read_frame(stream: _Stream, wanted: tuple[str, ...] | None, parse: bool, in
     data = np.empty((n, len(use)), dtype=np.float64, order="F")
     row = 0
     for block, k, first in stream.rows(n):
-        data[row:row + k] = _parse_block(block, k, names, use, name, first)
+        for j, col in enumerate(_parse_block(block, k, names, use, name, first)):
+            data[row:row + k, j] = col
         row += k
     return Frame(path=name, line=start_line, index=index, timestep=timestep, box=box,
                  columns=tuple(out_names), data=data)
@@ -424,8 +425,8 @@ def _check_field_count(block: bytes, k: int, ncol: int, name: str, first: int) -
 
 
 def _parse_block(block: bytes, k: int, names: tuple[str, ...], use: list[int], name: str,
-                 first: int) -> np.ndarray:
-    """Convert k complete lines to a (k, len(use)) float array, or raise DumpFormatError.
+                 first: int) -> list[np.ndarray]:
+    """Convert k complete lines to len(use) (k,) float columns, or raise DumpFormatError.
 
     The fast path assumes single spaces (as LIGGGHTS writes); the last header column is
     always converted so that a short row shows up as an empty field.  Any failure falls
@@ -436,17 +437,16 @@ def _parse_block(block: bytes, k: int, names: tuple[str, ...], use: list[int], n
     ncol = len(names)
     parse = sorted(set(use) | {ncol - 1})
     pick = [parse.index(j) for j in use]
-    values: np.ndarray | None = None
     try:
         df = pd.read_csv(io.BytesIO(block), sep=" ", header=None, usecols=parse, dtype=np.float64,
                          na_filter=False, skip_blank_lines=False, engine="c")
         if df.shape == (k, len(parse)):
-            values = df.to_numpy()[:, pick]
+            # one contiguous copy per column, straight into the frame's Fortran array
+            return [df.iloc[:, i].to_numpy() for i in pick]
     except (ValueError, pd.errors.ParserError):
-        values = None
-    if values is None:
-        values = _parse_block_whitespace(block, k, use, name, first, ncol)
-    return values
+        pass
+    values = _parse_block_whitespace(block, k, use, name, first, ncol)
+    return [values[:, i] for i in range(values.shape[1])]
 
 
 def _parse_block_whitespace(block: bytes, k: int, use: list[int], name: str, first: int,

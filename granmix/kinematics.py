@@ -61,23 +61,24 @@ def _check_1d(name: str, a: np.ndarray, n: int | None = None) -> np.ndarray:
     return a
 
 
-def fit_surface(x: np.ndarray, top: np.ndarray, edges: np.ndarray, rank: int = 3) -> tuple[float, float]:
+def fit_surface(x: np.ndarray, z: np.ndarray, volume: np.ndarray, edges: np.ndarray,
+                slice_thickness: float) -> tuple[float, float]:
     """Fit the free surface ``z_s(x) = a + b x`` of one frame.
 
-    The surface height in each streamwise bin is the ``rank``-th highest particle top
-    (robust to a few bouncing particles); a least-squares line is fitted through the
-    bins that hold at least ``rank`` particles.
+    The surface height in each streamwise bin is that of
+    :func:`granmix.analysis.free_surface` (top of the dense column); a least-squares
+    line is fitted through the bins that have one.
 
     Parameters
     ----------
-    x : (N,) ndarray
-        Streamwise positions (m).
-    top : (N,) ndarray
-        Particle tops ``z + r`` (m).
+    x, z : (N,) ndarray
+        Particle centres (m).
+    volume : (N,) ndarray
+        Particle volumes (m^3).
     edges : (P + 1,) ndarray
         Streamwise bin edges (m), increasing.
-    rank : int
-        Which highest top defines the bin's surface.
+    slice_thickness : float
+        Height of the slices the surface is found with (m), about one large diameter.
 
     Returns
     -------
@@ -90,13 +91,13 @@ def fit_surface(x: np.ndarray, top: np.ndarray, edges: np.ndarray, rank: int = 3
     from granmix.analysis import free_surface
 
     x = _check_1d("x", x)
-    top = _check_1d("top", top, x.shape[0])
-    zs = free_surface(x, top, edges, rank=rank)
+    z = _check_1d("z", z, x.shape[0])
+    zs = free_surface(x, z, volume, edges, slice_thickness)
     centres = 0.5 * (edges[1:] + edges[:-1])
     ok = np.isfinite(zs)
     if ok.sum() < 2:
-        raise AnalysisError(f"the free surface needs at least 2 streamwise bins holding {rank} "
-                            f"particles or more; found {int(ok.sum())}")
+        raise AnalysisError(f"the free surface needs at least 2 streamwise bins with a dense "
+                            f"column; found {int(ok.sum())}")
     b, a = np.polyfit(centres[ok], zs[ok], 1)
     return float(a), float(b)
 

@@ -116,13 +116,22 @@ def test_particles_outside_heap_and_on_end_wall():
     assert prof.n_large.tolist() == [1, 0, 0, 1]
 
 
-def test_free_surface_and_flowing_bottom():
-    edges = np.array([0.0, 1.0, 2.0])
-    x = np.array([0.5] * 5 + [1.5] * 2)
-    top = np.array([1.0, 2.0, 3.0, 4.0, 50.0, 1.0, 2.0])
-    zs = free_surface(x, top, edges)
-    assert zs[0] == 3.0  # third highest: the bouncing 50 and 4 are ignored
+def test_free_surface_of_a_packed_column_with_dilute_material_above():
+    # bin 0: a column of unit cubes packed to H = 10.4 (by centre), plus a dilute
+    # "feed stream" far above; bin 1: nothing
+    rng = np.random.default_rng(0)
+    h = 1.0
+    zc = np.concatenate([np.arange(0.05, 10.4, 0.1), 15 + 5 * rng.random(5)])
+    x = np.full(zc.size, 0.5)
+    zs = free_surface(x, zc, np.full(zc.size, 0.1), np.array([0.0, 1.0, 2.0]), h)
+    # exact for a uniform density of centres; whole centres every 0.1 leave an error
+    # of up to half their spacing
+    assert zs[0] == pytest.approx(10.4, abs=0.051)
     assert np.isnan(zs[1])
+
+
+def test_flowing_bottom():
+    edges = np.array([0.0, 1.0, 2.0])
     z = np.linspace(0, 1, 101)
     fl = z >= 0.6
     zb = flowing_layer_bottom(np.full(101, 0.5), z, fl, edges)

@@ -20,7 +20,7 @@ def measure(frames, along=3, normal=8):
     edges_x = np.linspace(0.0, LENGTH * np.cos(np.radians(25)), 11)
     per = []
     for k, f in enumerate(frames):
-        surface = fit_surface(f.x, f.z + f.diameter / 2, edges_x)
+        surface = fit_surface(f.x, f.z, f.volume, edges_x, 0.003)
         per.append(frame_kinematics(f.x, f.z, f.vx, f.vz, f.is_large, f.volume, surface,
                                     along_edges, normal_edges, timestep=k))
     return combine_kinematics(per, along_edges, normal_edges)
@@ -36,9 +36,10 @@ def interior(a):
 
 def test_surface_fit_recovers_the_line():
     f = flowing_layer_frames(n_frames=1, n_particles=20000, seed=1)[0]
-    a, b = fit_surface(f.x, f.z + f.diameter / 2, np.linspace(0, 0.09, 10))
+    a, b = fit_surface(f.x, f.z, f.volume, np.linspace(0, 0.09, 10), 0.003)
     assert b == pytest.approx(-np.tan(np.radians(25)), abs=0.02)
-    assert a == pytest.approx(0.05, abs=0.002)
+    # particle centres stop a radius below the surface line
+    assert a == pytest.approx(0.05, abs=0.0025)
 
 
 @pytest.mark.parametrize("w_l", [0.004, -0.003, 0.0])
@@ -91,4 +92,4 @@ def test_table_and_errors():
         frame_kinematics(f.x, f.z, f.vx, f.vz, f.is_large, f.volume, (0.0, 0.0),
                          np.array([1.0, 0]), np.array([-1.0, 0]))
     with pytest.raises(AnalysisError, match="at least 2"):
-        fit_surface(np.array([0.01]), np.array([0.0]), np.linspace(0, 0.1, 5))
+        fit_surface(np.array([0.01]), np.array([0.0]), np.array([1e-9]), np.linspace(0, 0.1, 5), 0.003)
