@@ -197,26 +197,26 @@ def _bin_index(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
     return idx
 
 
-def _kth_in_bins(values: np.ndarray, idx: np.ndarray, nb: int, k_of_count: Any, min_count: int) -> np.ndarray:
-    """For each bin, the element at sorted position k_of_count(count) (ascending); NaN if too few."""
+def _kth_of_flagged(z_sorted: np.ndarray, b_sorted: np.ndarray, flag_sorted: np.ndarray, nb: int,
+                    quantile: float, min_count: int) -> np.ndarray:
+    """Per bin, the ``quantile`` element (ascending) of the flagged particles, given
+    particles sorted by (bin, z); NaN for bins with fewer than min_count flagged."""
     out = np.full(nb, np.nan)
-    ok = idx >= 0
-    v, b = values[ok], idx[ok]
-    if v.size == 0:
+    sel = np.flatnonzero(flag_sorted & (b_sorted >= 0))
+    if sel.size == 0:
         return out
-    order = np.lexsort((v, b))
-    v, b = v[order], b[order]
-    starts = np.searchsorted(b, np.arange(nb), side="left")
-    ends = np.searchsorted(b, np.arange(nb), side="right")
-    for p in range(nb):
-        cnt = ends[p] - starts[p]
-        if cnt >= min_count:
-            out[p] = v[starts[p] + int(k_of_count(cnt))]
+    bs = b_sorted[sel]
+    counts = np.bincount(bs, minlength=nb)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    ok = counts >= max(1, min_count)
+    pick = starts[ok] + np.floor(quantile * (counts[ok] - 1)).astype(np.int64)
+    out[ok] = z_sorted[sel[pick]]
     return out
 
 
 def free_surface(x: np.ndarray, z: np.ndarray, volume: np.ndarray, edges: np.ndarray,
-                 slice_thickness: float, fraction: float = 0.5) -> np.ndarray:
+                 slice_thickness: float, fraction: float = 0.5,
+                 _bins: np.ndarray | None = None) -> np.ndarray:
     """Free-surface height in each streamwise bin, from the solid volume per height.
 
     In each bin the particle volume is histogrammed in horizontal slices of thickness
@@ -257,7 +257,7 @@ def free_surface(x: np.ndarray, z: np.ndarray, volume: np.ndarray, edges: np.nda
         raise AnalysisError(f"fraction must be in (0, 1), got {fraction}")
     nb = edges.size - 1
     out = np.full(nb, np.nan)
-    idx = _bin_index(x, edges)
+    idx = _bin_index(x, edges) if _bins is None else _bins
     ok = (idx >= 0) & np.isfinite(z)
     if not ok.any():
         return out
@@ -333,8 +333,8 @@ def flowing_layer_bottom(x: np.ndarray, z: np.ndarray, flowing: np.ndarray, edge
     if not 0 <= quantile < 1:
         raise AnalysisError(f"quantile must be in [0, 1), got {quantile}")
     idx = _bin_index(x, edges)
-    idx[~flowing] = -1
-    return _kth_in_bins(z, idx, edges.size - 1, lambda c: math.floor(quantile * (c - 1)), max(1, min_count))
+    order = np.lexsort((z, idx))
+    return _kth_of_flagged(z[order], idx[order], flowing[order], edges.size - 1, quantile, min_count)
 
 
 def deposition_steps(first_seen: np.ndarray, last_flowing: np.ndarray, steps: np.ndarray) -> np.ndarray:
@@ -757,15 +757,17 @@ def analyse_run(
             first_seen[ids] = np.minimum(first_seen[ids], step)
             zb = np.empty((thresholds.size, bins))
             vol = 4.0 / 3.0 * np.pi * r ** 3
-            zs = free_surface(x, z, vol, edges, scene.d_large)
+            pb = _bin_index(x, edges)
+            zs = free_surface(x, z, vol, edges, scene.d_large, _bins=pb)
             ok = np.isfinite(zs)
-            pb = _bin_index(x.copy(), edges)
             zs_of = np.where(pb >= 0, zs[np.clip(pb, 0, bins - 1)], np.nan)
             under = ~(z > zs_of)  # at or below the surface (NaN surface: keep)
+            order = np.lexsort((z, pb))
+            z_o, b_o, u_o = z[order], pb[order], under[order]
             for k, vt in enumerate(thresholds):
                 fl = speed >= vt
                 last_flow[k, ids[fl]] = step
-                zb[k] = flowing_layer_bottom(x, z, fl & under, edges)
+                zb[k] = _kth_of_flagged(z_o, b_o, fl[order] & u_o, bins, 0.05, 3)
             slope = float(np.polyfit(0.5 * (edges[1:] + edges[:-1])[ok], zs[ok], 1)[0]) if ok.sum() >= 2 else float("nan")
             kin = None
             if kinematics and ok.sum() >= 2:

@@ -59,7 +59,7 @@ __all__ = [
 ]
 
 #: Bytes read from the file at a time; the reader's working memory beyond the frame.
-CHUNK_BYTES: int = 8 * 1024 * 1024
+CHUNK_BYTES: int = 4 * 1024 * 1024
 
 _DUMP_NAME = re.compile(r"^dump\.(\d+)\.liggghts(\.gz)?$")
 
