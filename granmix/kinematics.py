@@ -11,7 +11,9 @@ Geometry.  In each frame the free surface is fitted by a straight line
 downslope for ``b < 0``) and the upward unit normal ``n = (-b, 1) / g``.  A particle at
 ``(x, z)`` with velocity ``(vx, vz)`` has
 
-- along-surface coordinate ``s = (x + b (z - a)) / g``,
+- along-surface position given by the streamwise coordinate of its foot on the
+  surface line, ``x_f = (x + b (z - a)) / g^2`` (so that along-surface bins cover the
+  heap length ``[0, L]`` whatever the slope),
 - normal coordinate ``n = (z - a - b x) / g`` (0 at the surface, negative below),
 - along-surface velocity ``u = (vx + b vz) / g`` and normal velocity
   ``w = (vz - b vx) / g``.
@@ -161,7 +163,8 @@ def frame_kinematics(
         ``(a, b)`` of the surface line ``z_s = a + b x`` (m, dimensionless), see
         :func:`fit_surface`.
     along_edges : (A + 1,) ndarray
-        Edges of the along-surface coordinate ``s`` (m), increasing.
+        Edges of the along-surface position ``x_f`` (m, the streamwise coordinate of the
+        foot on the surface line), increasing.
     normal_edges : (M + 1,) ndarray
         Edges of the normal coordinate ``n`` (m), increasing, normally ``<= 0``.
     timestep : int
@@ -185,7 +188,7 @@ def frame_kinematics(
             raise AnalysisError(f"{name} must be an increasing (K + 1,) array with K >= 1")
     a, b = surface
     g = np.hypot(1.0, b)
-    s = (x + b * (z - a)) / g
+    s = (x + b * (z - a)) / g ** 2  # streamwise position of the foot on the surface line
     nn = (z - a - b * x) / g
     u = (vx + b * vz) / g
     w = (vz - b * vx) / g
@@ -224,7 +227,7 @@ class Kinematics:
     Attributes
     ----------
     along_edges : (A + 1,) ndarray
-        Along-surface bin edges (m).
+        Along-surface bin edges, as streamwise positions of the foot on the surface (m).
     normal_edges : (M + 1,) ndarray
         Surface-normal bin edges (m).
     c_l, c_l_se : (A, M) ndarray
@@ -264,7 +267,7 @@ class Kinematics:
         nc = 0.5 * (self.normal_edges[1:] + self.normal_edges[:-1])
         S, N = np.meshgrid(sc, nc, indexing="ij")
         cols = {
-            "s_m": S.ravel(), "n_m": N.ravel(),
+            "x_surface_m": S.ravel(), "n_m": N.ravel(),
             "n_large": self.n_large.ravel(), "n_small": self.n_small.ravel(),
             "n_frames": self.n_frames.ravel(),
             "c_l": self.c_l.ravel(), "c_l_se": self.c_l_se.ravel(),

@@ -155,7 +155,7 @@ def flowing_layer_frames(n_frames: int = 30, n_particles: int = 4000, c_l: float
         is_large = rng.random(n_particles) < frac_large_count
         diam = np.where(is_large, d_l, d_s)
         r = diam / 2
-        s = rng.random(n_particles) * length * g
+        s = rng.random(n_particles) * length * g  # the foot of the normal spans x in [0, length]
         n = -r - rng.random(n_particles) * (depth - r)
         u = shear_rate * (n + depth) + noise * rng.standard_normal(n_particles)
         w = np.where(is_large, w_l, w_small) + noise * rng.standard_normal(n_particles)

@@ -17,7 +17,7 @@ DEPTH = 0.02
 def measure(frames, along=3, normal=8):
     along_edges = np.linspace(0.0, LENGTH, along + 1)
     normal_edges = np.linspace(-DEPTH, 0.0, normal + 1)
-    edges_x = np.linspace(0.0, LENGTH * np.cos(np.radians(25)), 11)
+    edges_x = np.linspace(0.0, LENGTH, 11)
     per = []
     for k, f in enumerate(frames):
         surface = fit_surface(f.x, f.z, f.volume, edges_x, 0.003)
@@ -81,7 +81,7 @@ def test_table_and_errors():
     k = measure(frames, along=2, normal=4)
     df = k.to_pandas()
     assert len(df) == 8
-    assert {"s_m", "n_m", "c_l", "c_l_se", "shear_rate_1_s", "w_l_m_s", "w_l_se_m_s", "n_large"} <= set(df)
+    assert {"x_surface_m", "n_m", "c_l", "c_l_se", "shear_rate_1_s", "w_l_m_s", "w_l_se_m_s", "n_large"} <= set(df)
     with pytest.raises(AnalysisError, match="at least one frame"):
         combine_kinematics([], np.array([0, 1.0]), np.array([-1.0, 0]))
     f = frames[0]
