@@ -14,8 +14,8 @@ jobs: 100
 
 # Resources every job gets unless its rule says otherwise. Fill in the two
 # placeholders for your site (`sinfo -s` lists partitions, `sacctmgr show assoc user=$USER`
-# your accounts). Left out, the plugin uses the cluster's default partition and
-# submits without an account, which is what a site without accounting expects.
+# your accounts). Left out, the plugin uses the cluster's default partition and an
+# account guessed from your recent jobs, or none, as a site without accounting expects.
 default-resources:
   # slurm_partition: "compute"
   # slurm_account: "my_project"
@@ -30,6 +30,8 @@ default-resources:
   mem_mb: 2000
 
 # The simulation rule runs `{resources.mpi} -n {resources.tasks} liggghts ...`.
+# A --set-resources on the command line replaces this whole section: repeat both
+# entries there.
 set-resources:
   simulate:
     # On SLURM the ranks are started by `srun` inside the job's allocation
@@ -39,14 +41,22 @@ set-resources:
     # ("OPAL ERROR: Unreachable"). Slurm's pmix plugin loads libpmix.so at run time; on
     # Debian that file comes with libpmix-dev, without which srun reports
     # "can not load PMIx library". If your site sets MpiDefault=pmix you may write
-    # just "srun"; `srun --mpi=list` shows what the site offers. Where srun cannot
-    # start Open MPI at all, "mpirun" also works here: inside an allocation it reads
-    # the task count and hosts from SLURM itself.
+    # just "srun"; `srun --mpi=list` shows what the site offers. "mpirun" is no
+    # substitute here: the plugin's job step clears SLURM_NODELIST and
+    # SLURM_TASKS_PER_NODE (it keeps SLURM_JOB_ID) before running the rule, and Open
+    # MPI's mpirun then stops with "unable to find ... SLURM_NODELIST".
     mpi: "srun --mpi=pmix"
     # Locally the rule asks for one thread per rank so ranks count against the
-    # cores; on SLURM that would become --cpus-per-task = tasks and double-book the
-    # CPUs. One CPU per task (rank) is what LIGGGHTS uses.
+    # cores; on SLURM the plugin would turn that into --cpus-per-task = threads,
+    # i.e. tasks x tasks CPUs (on a 2-CPU node a 2-rank job would wait forever for a
+    # second node). One CPU per task (rank) is what LIGGGHTS uses.
     cpus_per_task: 1
+
+# The plugin follows its jobs with `sacct`, which needs the cluster's accounting
+# database (slurmdbd). On a cluster without one, sacct answers "Slurm accounting
+# storage is disabled"; follow the jobs with squeue instead (it needs MinJobAge of at
+# least 120 s, see `scontrol show config`):
+# slurm-status-command: squeue
 
 # Give a failed job one more chance: a node failure or a simulation that hit its time
 # limit is resubmitted, and a long LIGGGHTS run resumes from its restart file.
