@@ -510,7 +510,7 @@ def centroid_offset(c_l: np.ndarray, x_centres: np.ndarray, heap_length: float) 
 
     Examples
     --------
-    >>> centroid_offset(np.full(20, 0.3), (np.arange(20) + 0.5) / 20, 1.0).xbar_l
+    >>> round(centroid_offset(np.full(20, 0.3), (np.arange(20) + 0.5) / 20, 1.0).xbar_l, 12)
     0.5
     """
     c = _check_1d("c_l", c_l).astype(float)
@@ -917,10 +917,13 @@ def _finish(run_dir: Path, scene: SceneInfo, run_info: dict[str, Any], edges: np
         v_small=va.sum(axis=0) - vl.sum(axis=0),
         v_large=vl.sum(axis=0),
     )
-    if not profile.v_large.sum() > 0:
-        raise AnalysisError(f"{run_dir}: no large particles in the selected deposit "
-                            f"({int(m_sel.sum())} deposited particles): xbar_l is undefined")
-    cen = centroid_offset(profile.c_l, centres, L)
+    if not m_sel.any():
+        raise AnalysisError(f"{run_dir}: no deposited particles in the selected time range "
+                            f"[{selection.get('t_start_s')}, {selection.get('t_end_s')}] s")
+    if profile.v_large.sum() > 0:
+        cen = centroid_offset(profile.c_l, centres, L)
+    else:  # a pure small feed: the centroid is undefined, the rest is still measured
+        cen = Centroid(xbar_l=float("nan"), offset=float("nan"))
     m_all = (dep_frame[0] >= 0) & (pbin >= 0)
     all_prof = deposit_profile(final["x"][m_all], lg[m_all], vol[m_all], L, bins)
     xbar_all = _xbar_from_volumes(all_prof.v_large, all_prof.v_small + all_prof.v_large, centres, L)
@@ -942,7 +945,10 @@ def _finish(run_dir: Path, scene: SceneInfo, run_info: dict[str, Any], edges: np
     se = main["xbar_l_se"]
     c_feed = scene.feed_volume_fraction_large
     offset = cen.offset
-    cls = ("mixed" if abs(offset) <= MIXED_BAND else "rising" if offset > 0 else "sinking")
+    if not math.isfinite(offset):
+        cls = "undefined: no large particles in the deposit"
+    else:
+        cls = "mixed" if abs(offset) <= MIXED_BAND else "rising" if offset > 0 else "sinking"
     wall = run_info.get("wall_time_s")
     metrics: dict[str, Any] = {
         "xbar_l": cen.xbar_l,

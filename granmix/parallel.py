@@ -69,8 +69,12 @@ class Communicator:
         """Reduce an integer over ranks with ``op`` in {"min", "max", "sum"}."""
         if self._comm is None:
             return int(value)
-        values = self._comm.allgather(int(value))
-        return int({"min": min, "max": max, "sum": sum}[op](values))
+        if op not in ("min", "max", "sum"):
+            raise ValueError(f"op must be 'min', 'max' or 'sum', got {op!r}")
+        values = [int(v) for v in self._comm.allgather(int(value))]
+        if op == "min":
+            return min(values)
+        return max(values) if op == "max" else sum(values)
 
     def reduce_array(self, array: np.ndarray, op: str) -> np.ndarray | None:
         """Element-wise min or max of an integer array over ranks, on rank 0.

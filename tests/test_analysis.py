@@ -265,6 +265,13 @@ def test_time_range_and_errors(tmp_path):
         load_scene(tmp_path / "empty")
 
 
+def test_pure_small_feed_has_an_undefined_centroid(tmp_path):
+    h = rising_heap_run(tmp_path / "run", c_feed=0.0, seed=3, mode="mixed", t_transient=0.0)
+    m = analyse_run(h.run_dir, t_start=0.0).metrics
+    assert np.isnan(m["xbar_l"]) and m["class"].startswith("undefined")
+    assert m["deposit"]["n_large"] == 0 and m["deposit"]["c_deposit"] == 0
+
+
 def test_analyse_command_writes_atomically(tmp_path, capsys):
     from granmix.cli import main
 
