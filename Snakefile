@@ -1,0 +1,49 @@
+# granmix workflow: a parameter grid -> cases -> LIGGGHTS runs -> deposit metrics ->
+# grid table and figures (docs/workflow.md).
+#
+#   snakemake --cores 2                                          # the demo grid
+#   snakemake --cores 2 --configfile workflow/config/paper.yaml  # another grid
+#   snakemake --profile workflow/profiles/slurm --configfile ... # on a SLURM cluster
+#   snakemake --report report.html                               # figures as a report
+#
+# The rules (workflow/rules/*.smk) only call the granmix command line; the logic lives in
+# the granmix package.
+import os
+import shlex
+import sys
+
+from granmix.cases import load_grid
+
+
+# The demo grid is the default. It is read only when no --configfile is given, because
+# Snakemake merges a --configfile into the workflow's configfile instead of replacing
+# it, and fields of the demo grid would leak into the other grid.
+if not workflow.overwrite_configfiles:
+    configfile: os.path.join(workflow.basedir, "workflow", "config", "demo.yaml")
+
+
+# One schema, two doors: granmix.cases.load_grid checks the grid against
+# workflow/schemas/grid.schema.yaml (the same check as `granmix cases GRID.yaml`) and
+# resolves every case's scene through the scene schema, so an unknown key, a value out
+# of range or a missing coefficient file stops the workflow here, before any job
+# starts, with a message naming the file and the field.
+GRID = load_grid(config, label=", ".join(map(str, workflow.configfiles)) or "--config")
+
+# The rules call the `granmix` command. Where none is on PATH, use the one installed
+# next to the Python that runs Snakemake (`make demo` runs .venv/bin/snakemake without
+# activating the venv); one already on PATH (an activated or a conda environment) wins.
+shell.prefix(f'set -euo pipefail; export PATH="$PATH":{shlex.quote(os.path.dirname(sys.executable))}; ')
+
+
+include: "workflow/rules/scenes.smk"
+include: "workflow/rules/simulate.smk"
+include: "workflow/rules/analyse.smk"
+include: "workflow/rules/model.smk"
+include: "workflow/rules/figures.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        expand("results/{grid}/summary.csv", grid=GRID.name),
+        GRID.figure_files(),

@@ -1,0 +1,28 @@
+# The demo grid (the default config): eight `demo` heaps (10 cm wide, 1 cm gap, about
+# a minute each on one core) at feed c_l = 0.1, run two at a time on a 2-core machine.
+#
+# The points straddle the source study's anchors (physics brief §3): at R_d = 1.5 and
+# c_l = 0.1 large particles rise at R_rho = 1, stay nearly mixed at R_rho = 2 and sink at
+# R_rho = 3; R_d = 2 needs a larger density ratio to balance its stronger percolation.
+# The demo heap is a quarter of the source study's length, so it segregates less, but
+# the sign of the offset, and so where the mixed band lies, should not move (brief §6).
+grid: demo
+description: Demo grid, 2 size ratios x 4 density ratios at feed c_l = 0.1 in the 10 cm demo heap.
+scene: demo
+# One rank per run: two runs side by side use the two cores better than one run on two
+# ranks (parallel efficiency about 0.86 at two ranks).
+ranks: 1
+# Open MPI's mpiexec binds the ranks of every launch to the first cores, so runs side by
+# side would share a core; --bind-to none leaves the placement to the kernel.
+mpi: mpiexec --bind-to none
+# No coefficient set ships yet; the figures say so in their legends.
+coefficients: null
+series:
+  - name: feed-0.1
+    overrides: {feed: {c_l: 0.1}}
+    product:
+      species.R_d: [1.5, 2]
+      species.R_rho: [1, 2, 3, 4]
+    snapshots:
+      - {species.R_d: 1.5, species.R_rho: 1}
+      - {species.R_d: 1.5, species.R_rho: 3}

@@ -1,0 +1,34 @@
+# Stage 3: measure each deposit (granmix analyse: xbar_l with its uncertainty, the
+# 20-bin profile), then join the cases into the grid table results/<grid>/summary.csv.
+
+
+rule analyse:
+    input:
+        "results/{grid}/cases/{id}/run.json",
+    output:
+        metrics="results/{grid}/cases/{id}/metrics.json",
+        profile="results/{grid}/cases/{id}/profile.csv",
+    log:
+        "results/{grid}/logs/analyse/{id}.log",
+    params:
+        dir=lambda wildcards, output: os.path.dirname(output.metrics),
+    conda:
+        "../envs/granmix.yaml"
+    shell:
+        "granmix analyse {params.dir} --serial > {log} 2>&1"
+
+
+rule summary:
+    input:
+        cases=GRID.case_files(list(GRID.cases), "case.json"),
+        metrics=GRID.case_files(list(GRID.cases), "metrics.json"),
+    output:
+        "results/{grid}/summary.csv",
+    log:
+        "results/{grid}/logs/summary.log",
+    params:
+        dirs=GRID.case_dirs(list(GRID.cases)),
+    conda:
+        "../envs/granmix.yaml"
+    shell:
+        "granmix summarize {params.dirs} -o {output} > {log} 2>&1"

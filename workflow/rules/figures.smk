@@ -1,0 +1,63 @@
+# Stage 5: figures from the measured cases (physics brief §6): per series the offset map
+# (item 4: symbols by class, the model's c_l,eq = c_l curve when a coefficient set is
+# configured) and the deposit profiles (item 3); snapshots of the chosen cases (item 2).
+# Each figure depends only on its own cases, so asking for one figure runs only those.
+# Every figure is written as PNG and PDF and registered in the report.
+
+
+rule offset_map:
+    input:
+        cases=lambda wildcards: GRID.case_files(GRID.series_named(wildcards.series).ids, "case.json"),
+        metrics=lambda wildcards: GRID.case_files(GRID.series_named(wildcards.series).ids, "metrics.json"),
+        coefficients=GRID.coefficient_files(),
+    output:
+        png=report("results/{grid}/figures/offset-map-{series}.png", caption="../report/offset-map.rst", category="Offset maps", subcategory="{series}"),
+        pdf=report("results/{grid}/figures/offset-map-{series}.pdf", caption="../report/offset-map.rst", category="Offset maps", subcategory="{series}"),
+    log:
+        "results/{grid}/logs/offset-map-{series}.log",
+    params:
+        dirs=lambda wildcards: GRID.case_dirs(GRID.series_named(wildcards.series).ids),
+        coefficients=GRID.coefficient_option(),
+    conda:
+        "../envs/granmix.yaml"
+    shell:
+        "granmix figure offset-map {params.dirs} {params.coefficients} -o {output.png} -o {output.pdf} > {log} 2>&1"
+
+
+rule profiles:
+    input:
+        cases=lambda wildcards: GRID.case_files(GRID.series_named(wildcards.series).ids, "case.json"),
+        profiles=lambda wildcards: GRID.case_files(GRID.series_named(wildcards.series).ids, "profile.csv"),
+    output:
+        png=report("results/{grid}/figures/profiles-{series}.png", caption="../report/profiles.rst", category="Profiles", subcategory="{series}"),
+        pdf=report("results/{grid}/figures/profiles-{series}.pdf", caption="../report/profiles.rst", category="Profiles", subcategory="{series}"),
+    log:
+        "results/{grid}/logs/profiles-{series}.log",
+    params:
+        dirs=lambda wildcards: GRID.case_dirs(GRID.series_named(wildcards.series).ids),
+    conda:
+        "../envs/granmix.yaml"
+    shell:
+        "granmix figure profiles {params.dirs} -o {output.png} -o {output.pdf} > {log} 2>&1"
+
+
+rule snapshot:
+    input:
+        "results/{grid}/cases/{id}/run.json",
+    output:
+        png=report("results/{grid}/figures/snapshot-{id}.png", caption="../report/snapshot.rst", category="Snapshots"),
+        pdf=report("results/{grid}/figures/snapshot-{id}.pdf", caption="../report/snapshot.rst", category="Snapshots"),
+    log:
+        "results/{grid}/logs/snapshot-{id}.log",
+    params:
+        dir=lambda wildcards, input: os.path.dirname(input[0]),
+    conda:
+        "../envs/granmix.yaml"
+    shell:
+        "granmix figure snapshot {params.dir} -o {output.png} -o {output.pdf} > {log} 2>&1"
+
+
+# Every figure of the grid, and so every case the figures need.
+rule figures:
+    input:
+        GRID.figure_files(),
