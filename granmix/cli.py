@@ -18,8 +18,6 @@ COMMAND_MODULES: tuple[str, ...] = (
     "granmix.commands.scene",
     "granmix.commands.analyse",
     "granmix.commands.model",
-    "granmix.commands.calibrate",
-    "granmix.commands.stability",
     "granmix.commands.workflow",
 )
 
