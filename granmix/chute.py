@@ -1,0 +1,265 @@
+"""The periodic inclined chute that calibrates ``C_1`` and ``C_2``: scene, derived numbers, run directory.
+
+A chute scene (``workflow/schemas/chute.schema.yaml``) is a bed of a uniform
+bidisperse mixture, at a chosen large-particle volume fraction ``c_l``, on a rough base
+of frozen particles, between two side plates, periodic along the flow and driven by
+gravity tilted by the chute angle (physics brief section 7). It needs no feed, no end
+walls and no inclined mesh, and its flow is a fully developed shear flow within a
+fraction of a second, so each run measures ``w_l`` near a prescribed ``c_l``.
+
+Choices, and why:
+
+- **Tilted gravity, flat frame.** ``x`` runs down the slope and ``z`` is normal to the
+  base, so the surface normal of the analysis is ``z`` and the box is a plain block
+  (periodic in ``x``).
+- **Base of frozen particles.** A flat frictional wall lets a bed slide as a plug and
+  layers the particles next to it; a monolayer of spheres of diameter ``d_s`` (at most)
+  on a square lattice, held by ``fix freeze`` (which the granular pair style treats as
+  infinitely massive), is rough at the scale of both species and lets no particle
+  through. The base particles carry the wall type, so their contact constants are the
+  wall row of the contact matrix (effective mass = the moving particle's).
+- **Loose random start.** ``fix insert/pack`` fills a region with the mixture at a low
+  solid fraction with an overlap check; the bed settles onto the base within a few
+  tenths of a second and shears from the start.
+
+:func:`derive` and :func:`render` follow :mod:`granmix.scenes`; a chute run directory
+is run by :func:`granmix.runner.run` unchanged (its template is named in the derived
+block), including its failure checks and restart/resume.
+
+Examples
+--------
+>>> scene = load_chute({"species": {"R_d": 2.0, "R_rho": 3.0}, "mixture": {"c_l": 0.25}})
+>>> d = derive(scene)
+>>> d["template"], d["n_types"], d["geometry"]["gap"]
+('chute.liggghts.j2', 3, 0.016)
+>>> round(d["mass_fraction_large"], 4)
+0.5
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from granmix.config import (
+    MIN_STEPS_PER_COLLISION,
+    deep_merge,
+    load_schema,
+    read_yaml,
+    schema_defaults,
+    validate,
+)
+from granmix.contacts import type_matrix
+from granmix.errors import ConfigError
+from granmix.scenes import _write_atomic, liggghts_primes, mass_fraction_large, render_input, sphere_mass
+
+#: Dump columns the calibration reads: positions and the two velocity components of
+#: the flow plane (x down the slope, z normal to the base).
+DUMP_COLUMNS: tuple[str, ...] = ("id", "type", "x", "y", "z", "vx", "vz")
+#: Fewest base particles along the flow: below this the periodic image of a particle
+#: sees its own wake.
+MIN_BASE_PARTICLES_ALONG = 8
+
+
+def load_chute(
+    source: str | Path | Mapping[str, Any],
+    overrides: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Resolve a chute scene from a YAML file or a mapping and check it.
+
+    Parameters
+    ----------
+    source : str, Path or mapping
+        The path of a chute YAML file, or an already parsed mapping.
+    overrides : mapping, optional
+        Nested fields applied on top (e.g. one point of a calibration grid).
+
+    Returns
+    -------
+    dict
+        The full scene with every field present (lengths of the box in ``d_l``,
+        everything else SI).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the field path, the value and what is allowed.
+
+    >>> load_chute({"mixture": {"c_l": 1.0}})
+    Traceback (most recent call last):
+    ...
+    granmix.errors.ConfigError: <dict>: mixture.c_l = 1.0: must be < 1
+    """
+    if isinstance(source, Mapping):
+        label, user = "<dict>", dict(source)
+    else:
+        label, user = str(source), read_yaml(Path(source))
+    validate(user, "chute", source=label)
+    scene = deep_merge(schema_defaults(load_schema("chute")), user)
+    if overrides:
+        validate(overrides, "chute", source=f"{label} (overrides)")
+        scene = deep_merge(scene, overrides)
+    validate(scene, "chute", source=label)
+    check_chute(scene, source=label)
+    return scene
+
+
+def check_chute(scene: Mapping[str, Any], *, source: str) -> None:
+    """Checks that involve more than one field; raise :class:`ConfigError` on failure."""
+    sp, geo, con, run = (scene[k] for k in ("species", "geometry", "contacts", "run"))
+    n = run["steps_per_collision"]
+    if n < MIN_STEPS_PER_COLLISION:
+        raise ConfigError(
+            f"{source}: run.steps_per_collision = {n}: dt = t_c/{n} is coarser than the safety limit "
+            f"t_c/{MIN_STEPS_PER_COLLISION} (see granmix.config); use run.steps_per_collision >= {MIN_STEPS_PER_COLLISION}"
+        )
+    dt = con["t_c"] / n
+    for name in ("dump_interval", "restart_interval", "thermo_interval"):
+        if run[name] < dt:
+            raise ConfigError(f"{source}: run.{name} = {run[name]!r} s is shorter than the time step {dt:.4g} s")
+    if run["dump_interval"] > run["duration"]:
+        raise ConfigError(
+            f"{source}: run.dump_interval = {run['dump_interval']!r} s exceeds run.duration = {run['duration']!r} s: "
+            "the run would write no particle dump"
+        )
+    d_l = sp["R_d"] * sp["d_s"]
+    d_b = geo["base_diameter"] * sp["d_s"]
+    n_x = math.floor(geo["length"] * d_l / d_b + 1e-9)
+    if n_x < MIN_BASE_PARTICLES_ALONG:
+        raise ConfigError(
+            f"{source}: geometry.length = {geo['length']!r} d_l holds only {n_x} base particles along the flow; "
+            f"at least {MIN_BASE_PARTICLES_ALONG} are needed"
+        )
+
+
+def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
+    """Every number a chute scene's LIGGGHTS input and its analysis need.
+
+    Parameters
+    ----------
+    scene : mapping
+        A resolved chute scene (see :func:`load_chute`).
+
+    Returns
+    -------
+    dict
+        Plain data (JSON-serialisable). Besides the keys :func:`granmix.runner.run`
+        reads (``dt``, ``steps_total``, ``insert_every``, ``feed_mass_rate``), it holds
+        ``types``, ``geometry`` (``length``, ``gap``, ``box_lo``, ``box_hi`` in m),
+        ``base`` (diameter, lattice counts, ``top``: height of the base's top, m),
+        ``bed_height`` (nominal settled bed thickness above the base top, m) and the
+        expected particle counts.
+    """
+    sp, mix, geo, pk, con, run = (scene[k] for k in ("species", "mixture", "geometry", "packing", "contacts", "run"))
+    d_s, d_l = sp["d_s"], sp["R_d"] * sp["d_s"]
+    rho_s, rho_l = sp["rho_s"], sp["R_rho"] * sp["rho_s"]
+    c_l = mix["c_l"]
+    w_l = mass_fraction_large(c_l, rho_l, rho_s)
+    species = [
+        {"species": "small", "type": 1, "diameter": d_s, "radius": 0.5 * d_s, "density": rho_s, "volume_fraction": 1.0 - c_l, "mass_fraction": 1.0 - w_l},
+        {"species": "large", "type": 2, "diameter": d_l, "radius": 0.5 * d_l, "density": rho_l, "volume_fraction": c_l, "mass_fraction": w_l},
+    ]
+    dt = con["t_c"] / run["steps_per_collision"]
+    steps_total = math.ceil(run["duration"] / dt - 1e-9)
+
+    def every(interval: float) -> int:
+        return max(1, round(interval / dt))
+
+    d_b = geo["base_diameter"] * d_s
+    n_x = math.floor(geo["length"] * d_l / d_b + 1e-9)
+    length = n_x * d_b
+    gap = geo["gap"] * d_l
+    n_y = math.floor(gap / d_b + 1e-9)
+    bed = geo["depth"] * d_l
+    solid = length * gap * bed * pk["packing_fraction"]
+    fill_height = bed * pk["packing_fraction"] / pk["insert_fraction"]
+    z_lo_fill = d_b
+    z_hi_fill = z_lo_fill + fill_height
+    box_hi_z = z_hi_fill + d_l
+    theta = math.radians(geo["angle"])
+    masses = [sphere_mass(s["diameter"], s["density"]) for s in species]
+    matrix = type_matrix(masses, t_c=con["t_c"], restitution=con["restitution"], kt_over_kn=con["kt_over_kn"])
+    wall_type = 3
+    friction = [
+        [con["friction_wall"] if (i == wall_type - 1 or j == wall_type - 1) else con["friction"] for j in range(3)]
+        for i in range(3)
+    ]
+    v_s, v_l = (math.pi / 6.0 * s["diameter"] ** 3 for s in species)
+    return {
+        "template": "chute.liggghts.j2",
+        "kind": "chute",
+        "types": {str(s["type"]): {"species": s["species"], "diameter": s["diameter"], "density": s["density"]} for s in species},
+        "species": species,
+        "wall_type": wall_type,
+        "n_types": 3,
+        "masses": masses,
+        "contacts": [[vars(c) for c in row] for row in matrix],
+        "friction": friction,
+        "dt": dt,
+        "steps_total": steps_total,
+        "dump_every": every(run["dump_interval"]),
+        "dump_interval": every(run["dump_interval"]) * dt,
+        "restart_every": every(run["restart_interval"]),
+        "thermo_every": every(run["thermo_interval"]),
+        # The runner's insertion check: one insertion at the first step, no feed rate.
+        "insert_every": 1,
+        "feed_mass_rate": 0.0,
+        "feed_volume_rate": 0.0,
+        "mass_fraction_large": w_l,
+        "gravity_vector": [math.sin(theta), 0.0, -math.cos(theta)],
+        "geometry": {
+            "length": length,
+            "gap": gap,
+            "box_lo": [0.0, 0.0, 0.0],
+            "box_hi": [length, gap, box_hi_z],
+        },
+        "base": {"diameter": d_b, "density": rho_s, "n_x": n_x, "n_y": n_y, "y_hi": n_y * d_b, "top": d_b},
+        "fill": {"z_lo": z_lo_fill, "z_hi": z_hi_fill},
+        "bed_height": bed,
+        "solid_volume": solid,
+        "expected_particles": {"small": solid * (1.0 - c_l) / v_s, "large": solid * c_l / v_l},
+        "d_max": d_l,
+        "d_min": min(d_s, d_b),
+        "skin": 0.5 * min(d_s, d_b),
+        "seeds": liggghts_primes(run["seed"], 4),
+        "dump_columns": list(DUMP_COLUMNS),
+    }
+
+
+def render(source: str | Path | Mapping[str, Any], outdir: str | Path, overrides: Mapping[str, Any] | None = None) -> Path:
+    """Validate a chute scene and write its run directory (``docs/run-directory.md``).
+
+    Parameters
+    ----------
+    source : str, Path or mapping
+        Chute YAML path or mapping (see :func:`load_chute`).
+    outdir : str or Path
+        Run directory to create; one that already holds a different scene is refused.
+    overrides : mapping, optional
+        Nested fields applied on top of the scene.
+
+    Returns
+    -------
+    Path
+        The run directory; run it with :func:`granmix.runner.run`.
+    """
+    import yaml
+
+    scene = load_chute(source, overrides)
+    derived = derive(scene)
+    out = Path(outdir)
+    scene_yaml = yaml.safe_dump(scene, sort_keys=False)
+    if (out / "scene.yaml").exists() and (out / "scene.yaml").read_text() != scene_yaml:
+        raise ConfigError(
+            f"{out}: the directory already holds a different scene (scene.yaml); choose another directory or remove it"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    for sub in ("post", "restart"):
+        (out / sub).mkdir(exist_ok=True)
+    _write_atomic(out / "in.liggghts", render_input(scene, derived))
+    _write_atomic(out / "scene.json", json.dumps({"scene": scene, "derived": derived}, indent=1))
+    _write_atomic(out / "scene.yaml", scene_yaml)
+    return out
