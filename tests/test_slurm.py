@@ -65,7 +65,7 @@ PROJECT = Workflow(
     configfile=REPO / "workflow" / "config" / "test.yaml",
     key="id",
     compare=("xbar_l",),
-    engine_logs="runs/*/log.liggghts",
+    engine_logs="**/log.liggghts",
     timeout=1200,
 )
 
@@ -169,6 +169,13 @@ def _read_summary(path: Path, workflow: Workflow) -> dict[str, dict[str, str]]:
     return {row[workflow.key]: {c: row[c] for c in workflow.compare} for row in rows}
 
 
+def _ranks(workdir: Path) -> dict[str, list[int]]:
+    """Ranks of every LIGGGHTS run segment, by engine log relative to ``workdir``."""
+    loop = re.compile(r"^Loop time of \S+ on (\d+) procs", re.M)
+    return {str(log.relative_to(workdir)): [int(n) for n in loop.findall(log.read_text())]
+            for log in sorted(workdir.glob(WORKFLOW.engine_logs))}
+
+
 def _failure(what: str, proc: subprocess.CompletedProcess[str], workdir: Path) -> str:
     logs = sorted(workdir.glob(".snakemake/slurm_logs/**/*.log"))
     text = [f"{what} failed (exit {proc.returncode}); its output ends:", proc.stdout[-8000:]]
@@ -228,12 +235,13 @@ def test_slurm_run_equals_local_run(slurm_cluster: Cluster, tmp_path: Path) -> N
     print(f"\nSLURM run: {submitted} jobs in {slurm_seconds:.1f} s; "
           f"local run: {local_seconds:.1f} s")
 
-    for workdir in (on_slurm, local):
-        logs = sorted(workdir.glob(WORKFLOW.engine_logs))
-        assert logs, f"no LIGGGHTS logs match {WORKFLOW.engine_logs} in {workdir}"
-        for log in logs:
-            ranks = re.findall(r"^Loop time of \S+ on (\d+) procs", log.read_text(), re.M)
-            assert ranks and set(ranks) == {"2"}, f"{log}: ran on {ranks or 'no'} ranks, not 2"
+    # The comparison means something only if both ran the engine on the same number
+    # of ranks, and more than one (the SLURM plugin rejects MPI jobs of one task).
+    slurm_ranks, local_ranks = _ranks(on_slurm), _ranks(local)
+    assert local_ranks, f"no LIGGGHTS logs match {WORKFLOW.engine_logs} in the local run"
+    assert slurm_ranks == local_ranks, f"ranks per case (slurm, local): {slurm_ranks}, {local_ranks}"
+    single = {log: ranks for log, ranks in slurm_ranks.items() if min(ranks, default=0) < 2}
+    assert not single, f"cases that ran on fewer than 2 ranks (or never finished a run): {single}"
 
     slurm_tables, local_tables = _summaries(on_slurm), _summaries(local)
     assert local_tables, "the local run wrote no results/<grid>/summary.csv"
