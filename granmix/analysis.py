@@ -730,11 +730,8 @@ def analyse_run(
     error: BaseException | None = None
     try:
         columns_needed = ("id", "type", "x", "z", "vx", "vz")
-        for frame in read_frames(my_files, select=select):
-            missing = [c for c in columns_needed if c not in frame]
-            if missing:
-                raise DumpFormatError(f"{frame.path}: line {frame.line}: frame lacks column(s) "
-                                      f"{missing} that the analysis needs; it has {list(frame.columns)}")
+        for frame in read_frames(my_files, columns=columns_needed, optional_columns=("radius",),
+                                 select=select):
             ids = frame["id"].astype(np.int64)
             types = frame["type"].astype(np.int64)
             known = (types >= 0) & (types <= tmax)

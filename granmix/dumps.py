@@ -155,6 +155,7 @@ def read_frames(
     columns: Sequence[str] | None = None,
     select: Callable[[int], bool] | None = None,
     chunk_bytes: int = CHUNK_BYTES,
+    optional_columns: Sequence[str] = (),
 ) -> Iterator[Frame]:
     """Iterate over the frames of one or more dump files.
 
@@ -171,6 +172,9 @@ def read_frames(
         converted, and not yielded.  Used to share frames among MPI ranks.
     chunk_bytes : int, optional
         Bytes read at a time.
+    optional_columns : sequence of str, optional
+        With ``columns``: further columns returned (after ``columns``) when a frame's
+        header has them, e.g. ``radius``.
 
     Yields
     ------
@@ -202,11 +206,14 @@ def read_frames(
     if chunk_bytes < 1024:
         raise ValueError(f"chunk_bytes must be at least 1024, got {chunk_bytes}")
     wanted = None if columns is None else tuple(columns)
-    if wanted is not None and len(set(wanted)) != len(wanted):
-        raise ValueError(f"columns must not repeat a name, got {list(wanted)}")
+    optional = tuple(optional_columns)
+    if wanted is None and optional:
+        raise ValueError("optional_columns needs columns (without columns every column is returned)")
+    if wanted is not None and len(set(wanted + optional)) != len(wanted + optional):
+        raise ValueError(f"columns must not repeat a name, got {list(wanted + optional)}")
     index = 0
     for p in paths:
-        for frame_or_none in _read_file(Path(p), wanted, select, index, chunk_bytes):
+        for frame_or_none in _read_file(Path(p), wanted, optional, select, index, chunk_bytes):
             index += 1
             if frame_or_none is not None:
                 yield frame_or_none
@@ -334,6 +341,7 @@ def _value_line(stream: _Stream, what: str) -> bytes:
 def _read_file(
     path: Path,
     wanted: tuple[str, ...] | None,
+    optional: tuple[str, ...],
     select: Callable[[int], bool] | None,
     first_index: int,
     chunk_bytes: int,
@@ -346,7 +354,7 @@ def _read_file(
         index = first_index
         try:
             while not stream.at_end():
-                yield _read_frame(stream, wanted, select is None or bool(select(index)), index)
+                yield _read_frame(stream, wanted, optional, select is None or bool(select(index)), index)
                 index += 1
         except (OSError, EOFError, gzip.BadGzipFile) as err:
             if isinstance(err, FileNotFoundError):
@@ -355,7 +363,8 @@ def _read_file(
                                   f"({err}); a gzip stream may be truncated or corrupt") from err
 
 
-def _read_frame(stream: _Stream, wanted: tuple[str, ...] | None, parse: bool, index: int) -> Frame | None:
+def _read_frame(stream: _Stream, wanted: tuple[str, ...] | None, optional: tuple[str, ...], parse: bool,
+                index: int) -> Frame | None:
     name = stream.name
     _expect(stream, "TIMESTEP")
     start_line = stream.line
@@ -400,7 +409,7 @@ def _read_frame(stream: _Stream, wanted: tuple[str, ...] | None, parse: bool, in
         if missing:
             raise DumpFormatError(f"{name}: line {header_line}: column(s) {missing} missing from the "
                                   f"'ITEM: ATOMS' header, which names {list(names)}")
-        out_names = wanted
+        out_names = wanted + tuple(c for c in optional if c in names)
     use = [names.index(c) for c in out_names]
     if not parse:
         for block, k, first in stream.rows(n):

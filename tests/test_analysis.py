@@ -290,3 +290,13 @@ def test_analyse_command_writes_atomically(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "dump.40000.liggghts" in err and "line 3" in err
     assert (h.run_dir / "metrics.json").read_text() == before
+
+
+def test_dump_without_a_needed_column_is_refused(tmp_path):
+    from granmix.errors import DumpFormatError
+
+    h = rising_heap_run(tmp_path / "run", n_particles=300, n_frames=3, seed=1)
+    last = sorted((h.run_dir / "post").iterdir(), key=lambda p: int(p.name.split(".")[1]))[-1]
+    last.write_text(last.read_text().replace(" vz ", " omega ", 1))
+    with pytest.raises(DumpFormatError, match=rf"{last.name}: line 9: column\(s\) \['vz'\] missing"):
+        analyse_run(h.run_dir)

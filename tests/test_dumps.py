@@ -81,6 +81,10 @@ def test_columns_by_name_not_position(tmp_path):
     np.testing.assert_array_equal(f.data[:, 3], vals["radius"])
     df = f.to_pandas()
     assert list(df.columns) == ["x", "z", "id", "radius"]
+    g = next(read_frames(path, columns=["id"], optional_columns=["radius", "omega"]))
+    assert g.columns == ("id", "radius")
+    with pytest.raises(ValueError, match="optional_columns needs columns"):
+        next(read_frames(path, optional_columns=["radius"]))
 
 
 def test_liggghts_layout_with_and_without_trailing_space(tmp_path):
