@@ -784,7 +784,7 @@ def analyse_run(
 
     # Reduce: sizes, then exact integer min/max.
     n_ids = comm.allreduce_int(first_seen.size, "max")
-    first_seen = _grow(first_seen, n_ids, _BIG)[:n_ids] if first_seen.size < n_ids else first_seen[:n_ids]
+    first_seen = _grow(first_seen, n_ids, _BIG)[:n_ids]
     lf = np.full((thresholds.size, n_ids), -1, dtype=np.int64)
     lf[:, :last_flow.shape[1]] = last_flow[:, :n_ids]
     first_seen_all = comm.reduce_array(np.ascontiguousarray(first_seen), "min")
