@@ -18,6 +18,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "granmix.commands.scene",
     "granmix.commands.analyse",
     "granmix.commands.model",
+    "granmix.commands.calibrate",
     "granmix.commands.workflow",
 )
 
