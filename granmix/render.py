@@ -148,7 +148,7 @@ def snapshot_image(
         size = (max(64, int(round(pixels / aspect))), pixels)
     facets = 8 if len(types) > MANY_PARTICLES else 14
     sphere = pyvista.Sphere(radius=1.0, theta_resolution=facets, phi_resolution=facets)
-    plotter = pyvista.Plotter(off_screen=True, window_size=list(size))
+    plotter: Any = pyvista.Plotter(off_screen=True, window_size=list(size))
     plotter.set_background("white")
     counts: dict[str, int] = {}
     try:
