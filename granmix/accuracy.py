@@ -1,0 +1,826 @@
+"""Error against run time: what a DEM answer for ``xbar_l - 0.5`` costs and how far to trust it.
+
+Physics brief §8. A study (``workflow/schemas/accuracy.schema.yaml``, described in
+``docs/accuracy.md``) names a few representative points and three axes, each changing
+one setting of a point's *reference run* (the study's overrides plus its first heap):
+
+- **duration** -- the reference run measured with its dumps up to each end time, as if
+  it had stopped there (:func:`measure_run`); the cost of the shortened run is the
+  reference run's cost times the share of its particle-steps done by then
+  (:func:`particle_steps`);
+- **timestep** -- the point rerun at each ``N = t_c / dt``;
+- **scale** -- the point rerun in each heap, smallest first.
+
+Each row of the table (:func:`collect`) carries the offset, its uncertainty, the wall
+time, the CPU time and the core count. On each axis the *reference row* is the most
+expensive setting (longest duration, finest step, largest heap), and a setting
+*resolves the band* when, for every point of the axis,
+
+    |offset - reference offset| + sigmas * uncertainty <= band        (band = 0.015)
+
+(:func:`resolves`): a true offset at the band's edge is then told from the band at
+``sigmas`` standard errors. :func:`choose_defaults` picks the cheapest setting that does
+on each axis, and :func:`scaling_bias` states how far the smallest heap's offset lies
+from the largest heap's.
+
+Time steps coarser than the scene validation limit
+(:data:`granmix.config.MIN_STEPS_PER_COLLISION`) are run here, and only here, through
+:func:`resolve_scene` -- a **study-only path** that applies every scene check except
+the step limit. It exists to measure what that limit costs in accuracy; ``granmix
+render`` and the workflow's grids still refuse such scenes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import resource
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from granmix.errors import AnalysisError, ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+__all__ = [
+    "AXES",
+    "RunSpec",
+    "Study",
+    "load_study",
+    "resolve_scene",
+    "write_run_dir",
+    "simulate",
+    "particle_steps",
+    "cost_share",
+    "measure_run",
+    "collect",
+    "resolves",
+    "axis_table",
+    "choose_defaults",
+    "scaling_bias",
+    "plot_axis",
+    "report",
+]
+
+#: The study's axes, in table order.
+AXES: tuple[str, ...] = ("duration", "timestep", "scale")
+#: Record of one run's measurements, written into its run directory.
+RECORD = "accuracy.json"
+#: CPU and wall time of one run, written next to run.json.
+COST = "cost.json"
+
+
+# ----------------------------------------------------------------------------- the study
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One LIGGGHTS run of the study.
+
+    Attributes
+    ----------
+    id : str
+        Directory name, ``Rd<R_d>-Rrho<R_rho>-c<c_l>-N<N>-W<width>``.
+    point : str
+        Name of the representative point.
+    heap : str
+        Name of the heap (the ``scale`` axis' entry).
+    steps_per_collision : int
+        ``N = t_c / dt``.
+    axes : tuple of str
+        Axes this run is a row of (the reference run is on all of them).
+    overrides : dict
+        Nested scene fields applied on top of the study's scene.
+    scene : dict
+        The resolved scene.
+    study_only : bool
+        True when ``N`` is below the scene validation limit (see :func:`resolve_scene`).
+    """
+
+    id: str
+    point: str
+    heap: str
+    steps_per_collision: int
+    axes: tuple[str, ...]
+    overrides: dict[str, Any]
+    scene: dict[str, Any]
+    study_only: bool
+
+
+@dataclass(frozen=True)
+class Study:
+    """A loaded study: its settings and every run, resolved."""
+
+    name: str
+    source: str
+    scene: str
+    ranks: int
+    mpi: str
+    band: float
+    sigmas: float
+    points: dict[str, dict[str, Any]]
+    end_times: tuple[float, ...]
+    duration_points: tuple[str, ...]
+    timestep_points: tuple[str, ...]
+    timestep_values: tuple[int, ...]
+    scale_points: tuple[str, ...]
+    heaps: tuple[str, ...]
+    runs: tuple[RunSpec, ...]
+
+    def run(self, run_id: str) -> RunSpec:
+        """The run with this id; ConfigError naming the known ones otherwise."""
+        for r in self.runs:
+            if r.id == run_id:
+                return r
+        raise ConfigError(f"{self.source}: study {self.name} has no run {run_id!r}; "
+                          f"its runs are {', '.join(r.id for r in self.runs)}")
+
+    def reference_run(self, point: str) -> RunSpec:
+        """The point's reference run (study overrides, first heap, reference N)."""
+        for r in self.runs:
+            if r.point == point and r.heap == self.heaps[0] and r.steps_per_collision == self.reference_steps:
+                return r
+        raise ConfigError(f"{self.source}: point {point!r} has no reference run")  # pragma: no cover
+
+    @property
+    def reference_steps(self) -> int:
+        """N of the reference runs."""
+        return int(self.runs[0].scene["run"]["steps_per_collision"]) if self.runs else 0
+
+    def run_dir(self, run_id: str, root: str | Path = "results") -> Path:
+        """``<root>/<study>/runs/<id>``."""
+        return Path(root) / self.name / "runs" / run_id
+
+    def run_files(self, name: str, root: str | Path = "results") -> list[str]:
+        """``<root>/<study>/runs/<id>/<name>`` for every run."""
+        return [str(self.run_dir(r.id, root) / name) for r in self.runs]
+
+
+def run_id(scene: Mapping[str, Any]) -> str:
+    """Readable id of a study run from its resolved scene.
+
+    >>> from granmix.config import load_scene
+    >>> run_id(load_scene("demo", {"species": {"R_rho": 2}}))
+    'Rd1.5-Rrho2-c0.1-N20-W0.1'
+    """
+    sp, feed, run, geo = scene["species"], scene["feed"], scene["run"], scene["geometry"]
+    return (f"Rd{float(sp['R_d']):g}-Rrho{float(sp['R_rho']):g}-c{float(feed['c_l']):g}"
+            f"-N{int(run['steps_per_collision'])}-W{float(geo['width']):g}")
+
+
+def resolve_scene(source: str | Path | Mapping[str, Any], overrides: Mapping[str, Any], *,
+                  label: str) -> tuple[dict[str, Any], bool]:
+    """Resolve a study run's scene; return ``(scene, study_only)``.
+
+    A scene whose ``run.steps_per_collision`` is at or above
+    :data:`granmix.config.MIN_STEPS_PER_COLLISION` goes through
+    :func:`granmix.config.load_scene` like any user scene.
+
+    **Study-only path.** Below that limit the scene is layered from the same public
+    pieces (:func:`~granmix.config.schema_defaults`, the preset, the overrides, merged by
+    :func:`~granmix.config.deep_merge`, each layer and the result checked by
+    :func:`~granmix.config.validate`), and :func:`~granmix.config.check_scene` is run on
+    a copy whose step count is raised to the limit, so every other cross-field check
+    still applies and only the step limit is skipped. ``study_only`` is then True.
+    """
+    from granmix.config import (MIN_STEPS_PER_COLLISION, PRESETS, check_scene, deep_merge, load_schema,
+                                load_scene, read_yaml, schema_defaults, validate)
+
+    validate(overrides, "scene", source=f"{label} (overrides)")
+    n = overrides.get("run", {}).get("steps_per_collision")
+    if n is None or n >= MIN_STEPS_PER_COLLISION:
+        try:
+            return load_scene(source, overrides), False
+        except ConfigError as err:
+            raise ConfigError(f"{label}: {err}") from err
+    # --- study-only path: N below the validation limit --------------------------------
+    if isinstance(source, Mapping):
+        user = dict(source)
+    elif isinstance(source, str) and source in PRESETS:
+        user = {"preset": source}
+    else:
+        user = read_yaml(Path(source))
+    validate(user, "scene", source=label)
+    layers = [schema_defaults(load_schema("scene"))]
+    if "preset" in user:
+        preset = read_yaml(Path(__file__).resolve().parent / "data" / "scenes" / f"{user['preset']}.yaml")
+        validate(preset, "scene", source=f"preset {user['preset']}")
+        layers.append(preset)
+    layers += [user, dict(overrides)]
+    scene: dict[str, Any] = {}
+    for layer in layers:
+        scene = deep_merge(scene, layer)
+    scene.pop("preset", None)
+    validate(scene, "scene", source=label)
+    probe = deep_merge(scene, {"run": {"steps_per_collision": MIN_STEPS_PER_COLLISION}})
+    check_scene(probe, source=label)
+    return scene, True
+
+
+def _names(values: Sequence[str], points: Mapping[str, Any], where: str) -> tuple[str, ...]:
+    for name in values:
+        if name not in points:
+            raise ConfigError(f"{where}: point {name!r} is not one of the study's points ({', '.join(points)})")
+    return tuple(values)
+
+
+def load_study(source: str | Path | Mapping[str, Any], *, label: str | None = None) -> Study:
+    """Read and check a study; resolve every run.
+
+    Parameters
+    ----------
+    source : str, Path or mapping
+        A study YAML file (``workflow/config/accuracy.yaml``) or its parsed content.
+    label : str, optional
+        Name of the file for messages when ``source`` is a mapping.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the field: an unknown key, a value out of range, an unknown
+        point name, an end time beyond the reference duration, two runs with one id, or
+        a run whose scene is invalid.
+    """
+    from granmix.cases import nest
+    from granmix.config import deep_merge, read_yaml, validate
+
+    if isinstance(source, Mapping):
+        data, where = dict(source), label or "<study>"
+    else:
+        data, where = read_yaml(Path(source)), label or str(source)
+    validate(data, "accuracy", source=where)
+    scene_src = data.get("scene", "demo")
+    base = data.get("overrides") or {}
+    points = {k: dict(v) for k, v in data["points"].items()}
+    dur = data["duration"]
+    ts = data["timestep"]
+    sc = data["scale"]
+    d_points = _names(dur["points"], points, f"{where}: duration.points")
+    t_points = _names(ts["points"], points, f"{where}: timestep.points")
+    s_points = _names(sc["points"], points, f"{where}: scale.points")
+    heaps = [(h["name"], h.get("overrides") or {}) for h in sc["heaps"]]
+    if len({h for h, _ in heaps}) != len(heaps):
+        raise ConfigError(f"{where}: scale.heaps: heap names must differ")
+
+    specs: dict[str, RunSpec] = {}
+    wanted: dict[tuple[str, str, int | None], set[str]] = {}
+    for p in points:
+        member = {"duration": p in d_points, "timestep": p in t_points, "scale": p in s_points}
+        wanted.setdefault((p, heaps[0][0], None), set()).update(a for a, m in member.items() if m)
+    for p in t_points:
+        for n in ts["steps_per_collision"]:
+            wanted.setdefault((p, heaps[0][0], int(n)), set()).add("timestep")
+    for p in s_points:
+        for h, _ in heaps:
+            wanted.setdefault((p, h, None), set()).add("scale")
+    heap_over = dict(heaps)
+    for (p, h, n), axes in wanted.items():
+        over = deep_merge(deep_merge(base, heap_over[h]), nest(points[p]))
+        if n is not None:
+            over = deep_merge(over, {"run": {"steps_per_collision": n}})
+        at = f"{where}: point {p}, heap {h}" + (f", N = {n}" if n is not None else "")
+        scene, study_only = resolve_scene(scene_src, over, label=at)
+        rid = run_id(scene)
+        if rid in specs:
+            old = specs[rid]
+            if old.scene != scene:
+                raise ConfigError(f"{at}: run id {rid} is taken by point {old.point}, heap {old.heap} with a "
+                                  f"different scene; give the heaps different widths")
+            specs[rid] = RunSpec(rid, old.point, old.heap, old.steps_per_collision,
+                                 tuple(a for a in AXES if a in set(old.axes) | axes), old.overrides, old.scene,
+                                 old.study_only)
+            continue
+        specs[rid] = RunSpec(rid, p, h, int(scene["run"]["steps_per_collision"]),
+                             tuple(a for a in AXES if a in axes), over, scene, study_only)
+    runs = tuple(specs.values())
+    study = Study(
+        name=data["study"], source=where, scene=str(scene_src), ranks=int(data.get("ranks", 1)),
+        mpi=str(data.get("mpi", "mpiexec")), band=float(data.get("band", 0.015)),
+        sigmas=float(data.get("sigmas", 2)), points=points,
+        end_times=tuple(sorted(float(t) for t in dur["end_times"])), duration_points=d_points,
+        timestep_points=t_points, timestep_values=tuple(sorted(int(n) for n in ts["steps_per_collision"])),
+        scale_points=s_points, heaps=tuple(h for h, _ in heaps), runs=runs,
+    )
+    ref_steps = study.reference_steps
+    for r in runs:
+        if r.heap == heaps[0][0] and "timestep" not in r.axes and r.steps_per_collision != ref_steps:
+            raise ConfigError(f"{where}: overrides and points must share one reference N")  # pragma: no cover
+    for p in d_points:
+        t_ref = float(study.reference_run(p).scene["run"]["duration"])
+        late = [t for t in study.end_times if t > t_ref + 1e-9]
+        if late:
+            raise ConfigError(f"{where}: duration.end_times {late} exceed the reference duration "
+                              f"{t_ref:g} s of point {p}")
+    return study
+
+
+# ----------------------------------------------------------------------------- running
+
+
+def write_run_dir(spec: RunSpec, outdir: str | Path) -> Path:
+    """Write a study run's directory (``docs/run-directory.md``).
+
+    Validated scenes go through :func:`granmix.scenes.render`. A study-only scene
+    (``spec.study_only``) is written from the same pieces without re-validation, and
+    its ``scene.json`` carries ``"study_only": true`` with the reason.
+    """
+    from granmix.scenes import render
+
+    out = Path(outdir)
+    if not spec.study_only:
+        return render(spec.scene, out)
+    import yaml
+
+    from granmix.config import MIN_STEPS_PER_COLLISION
+    from granmix.geometry import write_bottom_stl
+    from granmix.scenes import derive, heap_geometry_from, render_input
+
+    derived = derive(spec.scene)
+    scene_yaml = yaml.safe_dump(spec.scene, sort_keys=False)
+    if (out / "scene.yaml").exists() and (out / "scene.yaml").read_text() != scene_yaml:
+        raise ConfigError(f"{out}: the directory already holds a different scene (scene.yaml)")
+    out.mkdir(parents=True, exist_ok=True)
+    write_bottom_stl(heap_geometry_from(derived), out / "meshes" / "bottom.stl")
+    for sub in ("post", "restart"):
+        (out / sub).mkdir(exist_ok=True)
+    doc = {"scene": spec.scene, "derived": derived, "study_only": True,
+           "study_only_reason": (f"run.steps_per_collision = {spec.steps_per_collision} is below the validation "
+                                 f"limit {MIN_STEPS_PER_COLLISION}; built by granmix.accuracy to measure its error")}
+    for name, text in (("in.liggghts", render_input(spec.scene, derived)),
+                       ("scene.json", json.dumps(doc, indent=1)), ("scene.yaml", scene_yaml)):
+        tmp = out / f"{name}.in_progress"
+        tmp.write_text(text)
+        os.replace(tmp, out / name)
+    return out
+
+
+def simulate(study: Study, run: str, *, root: str | Path = "results", ranks: int | None = None,
+             mpi: str | None = None, progress: bool = False) -> dict[str, Any]:
+    """Render (if needed) and run one study run; write ``cost.json`` beside ``run.json``.
+
+    ``cost.json`` holds the run's wall time, ranks and the CPU time (user + system, s)
+    of the engine processes, from the resource usage of the launcher's children; a run
+    found finished is not timed again.
+    """
+    from granmix.runner import run as run_engine
+
+    spec = study.run(run)
+    out = study.run_dir(run, root)
+    if not (out / "scene.json").exists():
+        write_run_dir(spec, out)
+    finished = (out / "run.json").exists()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    info = run_engine(out, ranks=ranks or study.ranks, mpi=mpi or study.mpi, progress=progress)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if not finished or not (out / COST).exists():
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        cost = {"wall_s": info["wall_time_s"], "ranks": info["ranks"],
+                "cpu_s": cpu if not finished and cpu > 0 else None,
+                "cpu_rule": "user + system time of the launcher's child processes"}
+        tmp = out / f"{COST}.in_progress"
+        tmp.write_text(json.dumps(cost, indent=1) + "\n")
+        os.replace(tmp, out / COST)
+    return info
+
+
+def particle_steps(run_dir: str | Path) -> tuple[Any, Any]:
+    """Cumulative particle-steps of a run at each thermo line.
+
+    Returns
+    -------
+    steps, work : (M,) ndarray
+        Time step of each thermo line and the particle-steps done up to it (trapezoidal
+        sum of the particle count over steps).
+    """
+    import numpy as np
+
+    from granmix.runner import LogMonitor, read_log_lines
+
+    mon = LogMonitor(0)
+    for line in read_log_lines(run_dir):
+        mon.feed(line)
+    if not mon.thermo:
+        raise AnalysisError(f"{run_dir}: log.liggghts has no thermo lines")
+    pairs = dict(mon.thermo)  # a resumed segment repeats steps; keep one count per step
+    steps = np.array(sorted(pairs), dtype=float)
+    atoms = np.array([pairs[s] for s in sorted(pairs)], dtype=float)
+    steps = np.concatenate([[0.0], steps]) if steps[0] > 0 else steps
+    atoms = np.concatenate([[0.0], atoms]) if atoms.size < steps.size else atoms
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (atoms[1:] + atoms[:-1]) * np.diff(steps))])
+    return steps, work
+
+
+def _atoms(run_dir: str | Path, steps: Any) -> Any:
+    """Particle count at each of ``steps`` (from the log's thermo lines)."""
+    import numpy as np
+
+    from granmix.runner import LogMonitor, read_log_lines
+
+    mon = LogMonitor(0)
+    for line in read_log_lines(run_dir):
+        mon.feed(line)
+    pairs = dict(mon.thermo)
+    known = np.array(sorted(pairs), dtype=float)
+    return np.interp(steps, known, [pairs[int(k)] for k in known])
+
+
+def cost_share(steps: Any, work: Any, step: float) -> float:
+    """Share of a run's particle-steps done by ``step`` (0 to 1).
+
+    >>> import numpy as np
+    >>> round(cost_share(np.array([0., 10., 20.]), np.array([0., 10., 40.]), 10), 3)
+    0.25
+    """
+    import numpy as np
+
+    total = float(work[-1])
+    return float(np.interp(step, steps, work) / total) if total > 0 else float("nan")
+
+
+def _row_from_metrics(m: Mapping[str, Any]) -> dict[str, Any]:
+    sel = m.get("selection", {})
+    return {"xbar_l": m["xbar_l"], "offset": m["offset"], "uncertainty": m["xbar_l_se"],
+            "class": m["class"], "t_start_s": sel.get("t_start_s"), "steady": sel.get("steady", True),
+            "deposited_particles": m["deposit"]["n_particles"],
+            "xbar_l_whole_deposit": m.get("xbar_l_whole_deposit")}
+
+
+def measure_run(study: Study, run: str, *, root: str | Path = "results", blocks: int = 8,
+                allow_unfinished: bool = False) -> dict[str, Any]:
+    """Measure one finished study run; write ``RUN_DIR/accuracy.json`` and ``metrics.json``.
+
+    The whole run is analysed as ``granmix analyse`` would (start-up transient detected
+    and excluded). A reference run is also analysed with its dumps up to each of the
+    study's end times -- the deposit a run of that duration would have left, measured
+    the same way -- and each end time is costed at the reference run's wall and CPU time
+    times its share of particle-steps (:func:`cost_share`).
+
+    With ``allow_unfinished`` a run stopped before its end (no ``run.json``) is measured
+    as far as its dumps go, its wall time taken from ``segments.json``; its record says
+    ``"finished": false``.
+    """
+    from granmix.analysis import analyse_run
+    from granmix.commands.analyse import write_outputs
+    from granmix.dumps import dump_files
+
+    import numpy as np
+
+    spec = study.run(run)
+    out = study.run_dir(run, root)
+    derived = json.loads((out / "scene.json").read_text())["derived"]
+    dt = float(derived["dt"])
+    steps, work = particle_steps(out)
+    finished = (out / "run.json").exists()
+    if finished:
+        info = json.loads((out / "run.json").read_text())
+    elif allow_unfinished and (out / "segments.json").exists():
+        segs = json.loads((out / "segments.json").read_text())
+        last = [int(f.name.split(".")[1]) for f in dump_files(out)]
+        info = {"wall_time_s": sum(float(g["wall_s"]) for g in segs), "ranks": segs[-1]["ranks"],
+                "simulated_time_s": max(last) * dt if last else 0.0, "particles": int(np.interp(max(last), steps, _atoms(out, steps)))}
+        # The cost of an unfinished run stops at its last dump.
+        share = cost_share(steps, work, max(last))
+        info["wall_time_s"] *= share if steps[-1] > 0 else 1.0
+    else:
+        raise AnalysisError(f"{out}: no run.json, so the run has not finished; measure it with allow_unfinished")
+    cost = json.loads((out / COST).read_text()) if (out / COST).exists() else {}
+    wall, cpu = float(info["wall_time_s"]), cost.get("cpu_s")
+    full = analyse_run(out, blocks=blocks, require_finished=finished)
+    assert full is not None
+    write_outputs(out, full)
+    base = {"run": spec.id, "point": spec.point, "heap": spec.heap, "N": spec.steps_per_collision,
+            "study_only": spec.study_only, "R_d": spec.scene["species"]["R_d"],
+            "R_rho": spec.scene["species"]["R_rho"], "c_l": spec.scene["feed"]["c_l"],
+            "width_m": spec.scene["geometry"]["width"], "gap_m": spec.scene["geometry"]["gap"],
+            "ranks": int(info["ranks"]), "finished": finished}
+    whole = {**base, "duration_s": float(info["simulated_time_s"]), "wall_s": wall, "cpu_s": cpu,
+             "particles": int(info["particles"]), "particle_steps": float(work[-1]),
+             **_row_from_metrics(full.metrics)}
+    rows = []
+    if "duration" in spec.axes and spec.point in study.duration_points:
+        files = dump_files(out)
+        fsteps = [int(f.name.split(".")[1]) for f in files]
+        for t in study.end_times:
+            use = [f for f, s in zip(files, fsteps) if s * dt <= t + 0.5 * dt]
+            if len(use) < 2:
+                continue
+            end_step = max(s for s in fsteps if s * dt <= t + 0.5 * dt)
+            share = cost_share(steps, work, end_step)
+            row = {**base, "duration_s": end_step * dt, "wall_s": wall * share,
+                   "cpu_s": cpu * share if cpu is not None else None,
+                   "particles": None, "particle_steps": float(work[-1]) * share}
+            try:
+                res = analyse_run(out, blocks=blocks, dumps=use, require_finished=finished)
+                assert res is not None
+                row.update(_row_from_metrics(res.metrics))
+                row["particles"] = res.metrics["frames"]["particles_last"]
+            except AnalysisError as err:
+                row.update({"xbar_l": None, "offset": None, "uncertainty": None, "class": "undetermined",
+                            "error": str(err)})
+            rows.append(row)
+    record = {"run": whole, "duration": rows}
+    tmp = out / f"{RECORD}.in_progress"
+    tmp.write_text(json.dumps(record, indent=1, default=_json_default) + "\n")
+    os.replace(tmp, out / RECORD)
+    return record
+
+
+def _json_default(obj: Any) -> Any:
+    if hasattr(obj, "item"):
+        return obj.item()
+    raise TypeError(f"not JSON-serialisable: {obj!r}")  # pragma: no cover
+
+
+# ----------------------------------------------------------------------------- tables
+
+
+def collect(study: Study, records: Mapping[str, Mapping[str, Any]]) -> "pd.DataFrame":
+    """One row per (axis, point, setting) from the runs' ``accuracy.json`` records.
+
+    Parameters
+    ----------
+    records : mapping
+        Run id -> the record :func:`measure_run` wrote. Runs without a record are left
+        out of the table (and so out of the defaults).
+
+    Returns
+    -------
+    DataFrame
+        Columns ``axis, point, setting`` (the axis' value: duration s, N or heap name),
+        ``run, heap, N, R_d, R_rho, c_l, width_m, duration_s, xbar_l, offset,
+        uncertainty, class, wall_s, cpu_s, ranks, particles, particle_steps``, and per
+        axis ``reference_offset, deviation, resolves``.
+    """
+    import pandas as pd
+
+    rows: list[dict[str, Any]] = []
+    for spec in study.runs:
+        rec = records.get(spec.id)
+        if rec is None:
+            continue
+        whole = dict(rec["run"])
+        if spec.point in study.duration_points and "duration" in spec.axes:
+            for r in rec.get("duration", []):
+                rows.append({"axis": "duration", "setting": r["duration_s"], **r})
+        if spec.point in study.timestep_points and "timestep" in spec.axes:
+            rows.append({"axis": "timestep", "setting": spec.steps_per_collision, **whole})
+        if spec.point in study.scale_points and "scale" in spec.axes:
+            rows.append({"axis": "scale", "setting": spec.heap, **whole})
+    df = pd.DataFrame(rows)
+    if df.empty:
+        return df
+    order = {h: i for i, h in enumerate(study.heaps)}
+    df["rank"] = [order[s] if a == "scale" else float(s) for a, s in zip(df["axis"], df["setting"])]
+    frames = [axis_table(df[df["axis"] == a], band=study.band, sigmas=study.sigmas) for a in AXES
+              if (df["axis"] == a).any()]
+    out = pd.concat(frames, ignore_index=True)
+    return out.drop(columns=["rank"])
+
+
+def resolves(deviation: float, uncertainty: float, band: float = 0.015, sigmas: float = 2.0) -> bool:
+    """Whether a setting tells the ±band class: ``|deviation| + sigmas * uncertainty <= band``.
+
+    >>> resolves(0.004, 0.005), resolves(0.004, 0.006), resolves(-0.02, 0.0)
+    (True, False, False)
+    """
+    if deviation is None or uncertainty is None:
+        return False
+    if not (math.isfinite(deviation) and math.isfinite(uncertainty)):
+        return False
+    return abs(deviation) + sigmas * uncertainty <= band + 1e-12
+
+
+def axis_table(df: "pd.DataFrame", *, band: float = 0.015, sigmas: float = 2.0) -> "pd.DataFrame":
+    """Add ``reference_offset``, ``deviation`` and ``resolves`` to one axis' rows.
+
+    The reference of each point is its row with the largest ``rank`` (the most
+    expensive setting: longest duration, finest step, largest heap). Rows are returned
+    sorted by point and rank.
+    """
+    df = df.sort_values(["point", "rank"]).reset_index(drop=True).copy()
+    ref = {}
+    for point, g in df.groupby("point"):
+        good = g[g["offset"].notna()]
+        ref[point] = float(good.loc[good["rank"].idxmax(), "offset"]) if len(good) else float("nan")
+    df["reference_offset"] = [ref[p] for p in df["point"]]
+    df["deviation"] = df["offset"].astype(float) - df["reference_offset"]
+    df["resolves"] = [resolves(d, u, band, sigmas) for d, u in zip(df["deviation"], df["uncertainty"].astype(float))]
+    return df
+
+
+def choose_defaults(table: "pd.DataFrame", study: Study) -> dict[str, Any]:
+    """Cheapest setting per axis that resolves the band for every point of the axis.
+
+    Returns a mapping ``axis -> {"setting", "resolved", "wall_s", "cpu_s", "points",
+    "reason"}``; ``setting`` is None when no setting measured resolves the band (the
+    reason says which point failed by how much). For the time step the chosen value is
+    also reported against the scene validation limit.
+    """
+    from granmix.config import MIN_STEPS_PER_COLLISION
+
+    out: dict[str, Any] = {}
+    for axis in AXES:
+        sub = table[table["axis"] == axis] if len(table) else table
+        if sub.empty:
+            out[axis] = {"setting": None, "resolved": False, "reason": "no rows measured"}
+            continue
+        settings = sorted(set(sub["setting"]), key=lambda s: _rank(axis, s, study))
+        chosen = None
+        worst: list[str] = []
+        for s in settings:
+            g = sub[sub["setting"] == s]
+            pts = set(g["point"])
+            if pts != set(sub["point"]):
+                continue
+            if bool(g["resolves"].all()):
+                chosen = (s, g)
+                break
+            bad = g[~g["resolves"]]
+            worst = [f"{r.point}: |dev| {abs(r.deviation) if r.deviation == r.deviation else float('nan'):.4f} "
+                     f"+ {study.sigmas:g} x se {r.uncertainty if r.uncertainty == r.uncertainty else float('nan'):.4f}"
+                     for r in bad.itertuples()]
+        if chosen is None:
+            out[axis] = {"setting": None, "resolved": False,
+                         "reason": f"no setting resolves ±{study.band:g} for every point; at the most expensive "
+                                   f"one that failed: {'; '.join(worst)}"}
+            continue
+        s, g = chosen
+        entry = {"setting": _plain(s), "resolved": True, "points": sorted(g["point"]),
+                 "wall_s": float(g["wall_s"].max()), "cpu_s": _max_or_none(g["cpu_s"]),
+                 "reason": (f"cheapest {axis} setting with |offset - reference| + {study.sigmas:g} se <= "
+                            f"{study.band:g} at every point")}
+        if axis == "timestep":
+            entry["validation_limit"] = MIN_STEPS_PER_COLLISION
+            entry["default"] = max(int(s), MIN_STEPS_PER_COLLISION)
+        out[axis] = entry
+    return out
+
+
+def _rank(axis: str, setting: Any, study: Study) -> float:
+    return float(study.heaps.index(setting)) if axis == "scale" else float(setting)
+
+
+def _plain(value: Any) -> Any:
+    return value.item() if hasattr(value, "item") else value
+
+
+def _max_or_none(series: Any) -> float | None:
+    vals = [float(v) for v in series if v is not None and v == v]
+    return max(vals) if vals else None
+
+
+def scaling_bias(table: "pd.DataFrame", study: Study) -> list[dict[str, Any]]:
+    """Offset of the smallest heap minus that of the largest heap run, per point.
+
+    Each entry: point, heaps compared, the two offsets, the bias and its standard error
+    (the two runs' uncertainties in quadrature), and whether the two classes agree.
+    """
+    sub = table[table["axis"] == "scale"] if len(table) else table
+    out = []
+    for point, g in sub.groupby("point"):
+        g = g[g["offset"].notna()]
+        if len(g) < 2:
+            continue
+        ranks = [study.heaps.index(h) for h in g["setting"]]
+        small = g.iloc[int(min(range(len(ranks)), key=ranks.__getitem__))]
+        large = g.iloc[int(max(range(len(ranks)), key=ranks.__getitem__))]
+        se = math.hypot(float(small["uncertainty"]), float(large["uncertainty"]))
+        out.append({"point": point, "small": small["setting"], "large": large["setting"],
+                    "offset_small": float(small["offset"]), "offset_large": float(large["offset"]),
+                    "bias": float(small["offset"]) - float(large["offset"]), "bias_se": se,
+                    "classes": [small["class"], large["class"]],
+                    "same_class": small["class"] == large["class"]})
+    return out
+
+
+# ----------------------------------------------------------------------------- figures
+
+
+_TITLES = {"duration": "simulated duration (one run, analysed to each end time)",
+           "timestep": "time step N = t_c / dt", "scale": "heap size"}
+
+
+def plot_axis(table: "pd.DataFrame", axis: str, *, band: float = 0.015, sigmas: float = 2.0, ax: Any = None) -> Any:
+    """Offset and error against wall time for one axis; return the two Axes.
+
+    Top: ``xbar_l - 0.5`` with ``sigmas``-standard-error bars, the ±band shaded, one
+    line per point, each setting labelled. Bottom: the deviation from the point's
+    reference setting and the uncertainty, on logarithmic axes, with the band.
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(2, 1, figsize=(6.4, 6.8), sharex=True)
+    top, bottom = ax
+    sub = table[(table["axis"] == axis) & table["offset"].notna()]
+    for k, (point, g) in enumerate(sub.groupby("point")):
+        colour = f"C{k}"
+        w = g["wall_s"].astype(float)
+        top.errorbar(w, g["offset"], yerr=sigmas * g["uncertainty"].astype(float), marker="o", color=colour,
+                     capsize=3, label=point)
+        for x, y, s in zip(w, g["offset"], g["setting"]):
+            top.annotate(f"{s:g}" if isinstance(s, (int, float)) else str(s), (x, y), textcoords="offset points",
+                         xytext=(4, 4), fontsize=7, color=colour)
+        dev = g["deviation"].abs().astype(float).where(g["deviation"].abs() > 0)
+        bottom.plot(w, dev, marker="o", color=colour, label=f"{point}: |offset - reference|")
+        bottom.plot(w, g["uncertainty"].astype(float), marker="s", ls="--", color=colour, mfc="none",
+                    label=f"{point}: uncertainty")
+    top.axhspan(-band, band, color="0.85", zorder=0, label=f"mixed band ±{band:g}")
+    top.axhline(0, color="0.5", lw=0.5)
+    top.set_ylabel(f"xbar_l - 0.5 (bars: {sigmas:g} se)")
+    top.set_title(f"Cost against accuracy: {_TITLES[axis]}", fontsize=10)
+    top.legend(fontsize=7)
+    bottom.axhline(band, color="k", lw=0.8, ls=":", label=f"band {band:g}")
+    bottom.set_xscale("log")
+    bottom.set_yscale("log")
+    ranks = sorted(set(int(r) for r in sub["ranks"])) if len(sub) else [1]
+    bottom.set_xlabel(f"wall time of the run (s), {', '.join(map(str, ranks))} core(s) per run")
+    bottom.set_ylabel("error measure")
+    bottom.legend(fontsize=6, ncol=2)
+    return top, bottom
+
+
+# ----------------------------------------------------------------------------- report
+
+
+def read_records(study: Study, root: str | Path = "results") -> dict[str, dict[str, Any]]:
+    """Run id -> ``accuracy.json`` record, for the runs that have one."""
+    out = {}
+    for r in study.runs:
+        path = study.run_dir(r.id, root) / RECORD
+        if path.exists():
+            out[r.id] = json.loads(path.read_text())
+    return out
+
+
+TABLE_COLUMNS = ("axis", "point", "setting", "R_d", "R_rho", "c_l", "N", "heap", "width_m", "duration_s",
+                 "t_start_s", "steady", "xbar_l", "offset", "uncertainty", "class", "deviation", "resolves",
+                 "wall_s", "cpu_s", "ranks", "particles", "particle_steps", "study_only", "run")
+
+
+def markdown_table(table: "pd.DataFrame") -> str:
+    """The cost-accuracy table as Markdown (the text the report prints)."""
+    head = ("| axis | point | setting | offset | uncertainty | deviation | resolves | wall s | CPU s | cores |"
+            " particles |\n|---|---|---|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    for r in table.itertuples():
+        def f(v: Any, fmt: str) -> str:
+            return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+        setting = f"{r.setting:g} s" if r.axis == "duration" else (f"N = {r.setting}" if r.axis == "timestep"
+                                                                  else str(r.setting))
+        if r.axis == "timestep" and bool(r.study_only):
+            setting += " (study only)"
+        lines.append(f"| {r.axis} | {r.point} | {setting} | {f(r.offset, '+.4f')} | {f(r.uncertainty, '.4f')} | "
+                     f"{f(r.deviation, '+.4f')} | {'yes' if r.resolves else 'no'} | {f(r.wall_s, '.0f')} | "
+                     f"{f(r.cpu_s, '.0f')} | {r.ranks} | {f(r.particles, '.0f')} |")
+    return "\n".join(lines)
+
+
+def report(study: Study, *, root: str | Path = "results", outdir: str | Path | None = None) -> dict[str, Any]:
+    """Write the study's table, figures and chosen defaults; return the summary.
+
+    Files in ``outdir`` (default ``<root>/<study>/``): ``accuracy.csv`` (every row),
+    ``accuracy-<axis>.png`` and ``.pdf`` (one figure per axis with rows),
+    ``accuracy.md`` (the printed table) and ``defaults.json`` (chosen settings and the
+    scaling bias).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(outdir) if outdir is not None else Path(root) / study.name
+    out.mkdir(parents=True, exist_ok=True)
+    records = read_records(study, root)
+    table = collect(study, records)
+    if table.empty:
+        raise AnalysisError(f"{study.source}: no run of study {study.name} has been measured yet "
+                            f"(no {RECORD} under {Path(root) / study.name / 'runs'})")
+    cols = [c for c in TABLE_COLUMNS if c in table.columns]
+    table[cols].to_csv(out / "accuracy.csv", index=False, float_format="%.6g")
+    figures = []
+    for axis in AXES:
+        if not ((table["axis"] == axis) & table["offset"].notna()).any():
+            continue
+        top, bottom = plot_axis(table, axis, band=study.band, sigmas=study.sigmas)
+        fig = top.figure
+        fig.tight_layout()
+        for ext in ("png", "pdf"):
+            path = out / f"accuracy-{axis}.{ext}"
+            fig.savefig(path, dpi=150)
+            figures.append(str(path))
+        plt.close(fig)
+    defaults = choose_defaults(table, study)
+    bias = scaling_bias(table, study)
+    missing = [r.id for r in study.runs if r.id not in records]
+    summary = {"study": study.name, "band": study.band, "sigmas": study.sigmas, "defaults": defaults,
+               "scaling_bias": bias, "runs_measured": sorted(records), "runs_missing": missing,
+               "figures": figures}
+    (out / "defaults.json").write_text(json.dumps(summary, indent=1, default=_json_default) + "\n")
+    text = markdown_table(table)
+    (out / "accuracy.md").write_text(text + "\n")
+    return {"table": table, "markdown": text, **summary}
