@@ -12,8 +12,10 @@ file:
 Each reader runs in its own subprocess so that its peak memory (``VmHWM``, the peak
 resident set, minus the resident set after imports) is its own.  Each is timed twice,
 alternating, and the faster run is kept: the machine may be shared.  Prints MB/s, the ratios to loadtxt
-and to pandas, and peak memory in frames' worth.  Then times ``granmix analyse`` on a
-multi-frame dump serially and under ``mpirun -n 2``.
+and to pandas, and peak memory in frames' worth.  Then times the analysis
+(``granmix.analysis.analyse_run``, as ``granmix analyse`` runs it) on a multi-frame
+dump serially and under ``mpirun -n 2``: wall time of the analysis on each rank and
+each rank's CPU time, so that the split of the work shows even on a busy machine.
 
 Usage::
 
@@ -145,7 +147,6 @@ def bench_analyse(tmp: Path, rows: int, frames: int, use_mpi: bool) -> None:
     size = (run / "post" / "dump.0.liggghts").stat().st_size
     print(f"\ngranmix analyse on one multi-frame dump: {frames} frames x {rows} rows, "
           f"{size / 1e6:.0f} MB (written in {time.perf_counter() - t:.1f} s)")
-    base = [sys.executable, "-m", "granmix.cli", "analyse", str(run)]
     results = {}
     for ranks in (1, 2):
         if ranks == 2:
@@ -153,24 +154,55 @@ def bench_analyse(tmp: Path, rows: int, frames: int, use_mpi: bool) -> None:
             if prefix is None:
                 print("  2 ranks: skipped (no mpirun or --no-mpi)")
                 break
-            cmd = prefix + base
         else:
-            cmd = base + ["--serial"]
-        best = float("inf")
+            prefix = []
+        best: dict | None = None
         for _ in range(2):
             t = time.perf_counter()
-            subprocess.run(cmd, check=True, capture_output=True, text=True)
-            best = min(best, time.perf_counter() - t)
-        m = json.loads((run / "metrics.json").read_text())
-        results[ranks] = (best, m)
-        print(f"  {ranks} rank(s): {best:6.2f} s wall (best of 2, whole command), "
-              f"xbar_l = {m['xbar_l']:.6f}")
+            proc = subprocess.run(prefix + [sys.executable, "-c", DRIVER, str(run)], check=True,
+                                  capture_output=True, text=True)
+            whole = time.perf_counter() - t
+            per_rank = json.loads(proc.stdout.strip().splitlines()[-1])
+            wall = max(r["wall_s"] for r in per_rank)
+            if best is None or wall < best["wall"]:
+                best = {"wall": wall, "whole": whole, "per_rank": per_rank}
+        assert best is not None
+        results[ranks] = best
+        cpu = ", ".join(f"rank {r['rank']} {r['cpu_s']:.2f} s" for r in best["per_rank"])
+        print(f"  {ranks} rank(s): analysis {best['wall']:6.2f} s wall (best of 2; whole process "
+              f"{best['whole']:.2f} s with imports and MPI start-up), CPU {cpu}; "
+              f"xbar_l = {best['per_rank'][0]['xbar_l']:.6f}")
     if 2 in results:
-        a, b = results[1][1], results[2][1]
-        for k in ("analysis_wall_time_s", "analysis_ranks"):
-            a.pop(k), b.pop(k)
-        print(f"  speed-up on 2 ranks: {results[1][0] / results[2][0]:.2f}x; "
-              f"metrics identical to serial: {a == b}")
+        same = results[1]["per_rank"][0]["metrics"] == results[2]["per_rank"][0]["metrics"]
+        cpu1 = results[1]["per_rank"][0]["cpu_s"]
+        cpu2 = max(r["cpu_s"] for r in results[2]["per_rank"])
+        print(f"  speed-up on 2 ranks: {results[1]['wall'] / results[2]['wall']:.2f}x in wall time, "
+              f"{cpu1 / cpu2:.2f}x in the busiest rank's CPU time; metrics identical to serial: {same}")
+    print(f"  load average during the benchmark: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores "
+          f"(wall-time figures are only meaningful on an otherwise idle machine)")
+
+
+DRIVER = r"""
+import json, sys, time
+import pandas  # imported before the clock starts, as MPI start-up is
+from granmix.analysis import analyse_run
+from granmix.parallel import world
+comm = world()
+comm.bcast(None)
+t0, c0 = time.perf_counter(), time.process_time()
+res = analyse_run(sys.argv[1], comm=comm)
+wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+mine = {"rank": comm.rank, "wall_s": wall, "cpu_s": cpu}
+if res is not None:
+    m = dict(res.metrics)
+    for k in ("analysis_wall_time_s", "analysis_ranks"):
+        m.pop(k)
+    mine["xbar_l"] = m["xbar_l"]
+    mine["metrics"] = json.dumps(m, sort_keys=True, default=str)
+every = comm.gather(mine)
+if comm.is_root:
+    print(json.dumps(every))
+"""
 
 
 def main() -> int:
