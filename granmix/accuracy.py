@@ -124,6 +124,7 @@ class Study:
     sigmas: float
     points: dict[str, dict[str, Any]]
     end_times: tuple[float, ...]
+    duration_t_start: float | None
     duration_points: tuple[str, ...]
     timestep_points: tuple[str, ...]
     timestep_values: tuple[int, ...]
@@ -301,7 +302,8 @@ def load_study(source: str | Path | Mapping[str, Any], *, label: str | None = No
         name=data["study"], source=where, scene=str(scene_src), ranks=int(data.get("ranks", 1)),
         mpi=str(data.get("mpi", "mpiexec")), band=float(data.get("band", 0.015)),
         sigmas=float(data.get("sigmas", 2)), points=points,
-        end_times=tuple(sorted(float(t) for t in dur["end_times"])), duration_points=d_points,
+        end_times=tuple(sorted(float(t) for t in dur["end_times"])),
+        duration_t_start=None if dur.get("t_start") is None else float(dur["t_start"]), duration_points=d_points,
         timestep_points=t_points, timestep_values=tuple(sorted(int(n) for n in ts["steps_per_collision"])),
         scale_points=s_points, heaps=tuple(h for h, _ in heaps), runs=runs,
     )
@@ -455,8 +457,9 @@ def measure_run(study: Study, run: str, *, root: str | Path = "results", blocks:
 
     The whole run is analysed as ``granmix analyse`` would (start-up transient detected
     and excluded). A reference run is also analysed with its dumps up to each of the
-    study's end times -- the deposit a run of that duration would have left, measured
-    the same way -- and each end time is costed at the reference run's wall and CPU time
+    study's end times -- the deposit a run of that duration would have left -- measured
+    the same way, or from the study's ``duration.t_start`` when it sets one (an end time
+    not after it is measured the same way as without it), and each end time is costed at the reference run's wall and CPU time
     times its share of particle-steps (:func:`cost_share`).
 
     With ``allow_unfinished`` a run stopped before its end (no ``run.json``) is measured
@@ -506,7 +509,7 @@ def measure_run(study: Study, run: str, *, root: str | Path = "results", blocks:
         fsteps = [int(f.name.split(".")[1]) for f in files]
         for t in study.end_times:
             use = [f for f, s in zip(files, fsteps) if s * dt <= t + 0.5 * dt]
-            if len(use) < 2:
+            if len(use) < 2 or t > max(fsteps) * dt + 0.5 * dt:
                 continue
             end_step = max(s for s in fsteps if s * dt <= t + 0.5 * dt)
             share = cost_share(steps, work, end_step)
@@ -514,7 +517,9 @@ def measure_run(study: Study, run: str, *, root: str | Path = "results", blocks:
                    "cpu_s": cpu * share if cpu is not None else None,
                    "particles": None, "particle_steps": float(work[-1]) * share}
             try:
-                res = analyse_run(out, blocks=blocks, dumps=use, require_finished=finished)
+                t0 = study.duration_t_start
+                res = analyse_run(out, blocks=blocks, dumps=use, require_finished=finished,
+                                  t_start=t0 if t0 is not None and t0 < end_step * dt else None)
                 assert res is not None
                 row.update(_row_from_metrics(res.metrics))
                 row["particles"] = res.metrics["frames"]["particles_last"]
@@ -705,11 +710,13 @@ _TITLES = {"duration": "simulated duration (one run, analysed to each end time)"
 
 
 def plot_axis(table: "pd.DataFrame", axis: str, *, band: float = 0.015, sigmas: float = 2.0, ax: Any = None) -> Any:
-    """Offset and error against wall time for one axis; return the two Axes.
+    """Offset and error against run time for one axis; return the two Axes.
 
     Top: ``xbar_l - 0.5`` with ``sigmas``-standard-error bars, the ±band shaded, one
     line per point, each setting labelled. Bottom: the deviation from the point's
-    reference setting and the uncertainty, on logarithmic axes, with the band.
+    reference setting and the uncertainty, on logarithmic axes, with the band. The
+    time axis is the CPU time of the run when every row has one (on a shared machine
+    it is what the run would take alone on its cores), else the wall time.
     """
     import matplotlib.pyplot as plt
 
@@ -717,9 +724,11 @@ def plot_axis(table: "pd.DataFrame", axis: str, *, band: float = 0.015, sigmas: 
         fig, ax = plt.subplots(2, 1, figsize=(6.4, 6.8), sharex=True)
     top, bottom = ax
     sub = table[(table["axis"] == axis) & table["offset"].notna()]
+    use_cpu = len(sub) > 0 and bool(sub["cpu_s"].notna().all())
+    time_col = "cpu_s" if use_cpu else "wall_s"
     for k, (point, g) in enumerate(sub.groupby("point")):
         colour = f"C{k}"
-        w = g["wall_s"].astype(float)
+        w = g[time_col].astype(float)
         top.errorbar(w, g["offset"], yerr=sigmas * g["uncertainty"].astype(float), marker="o", color=colour,
                      capsize=3, label=point)
         for x, y, s in zip(w, g["offset"], g["setting"]):
@@ -738,7 +747,8 @@ def plot_axis(table: "pd.DataFrame", axis: str, *, band: float = 0.015, sigmas: 
     bottom.set_xscale("log")
     bottom.set_yscale("log")
     ranks = sorted(set(int(r) for r in sub["ranks"])) if len(sub) else [1]
-    bottom.set_xlabel(f"wall time of the run (s), {', '.join(map(str, ranks))} core(s) per run")
+    what = "CPU time" if use_cpu else "wall time"
+    bottom.set_xlabel(f"{what} of the run (s), {', '.join(map(str, ranks))} core(s) per run")
     bottom.set_ylabel("error measure")
     bottom.legend(fontsize=6, ncol=2)
     return top, bottom

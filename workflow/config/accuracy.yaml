@@ -13,7 +13,9 @@ study: accuracy
 description: Error against run time at four points in the demo heap, on one core per run.
 scene: demo
 ranks: 1
-mpi: mpiexec
+# Open MPI binds a single rank to core 0 by default, which stacks every run of the
+# study on one core; --bind-to none lets the scheduler spread them.
+mpi: mpiexec --bind-to none
 band: 0.015
 sigmas: 2
 overrides:

@@ -94,6 +94,14 @@ properties:
         description: End times, s of simulated time, each at most the reference duration.
         minItems: 1
         items: {type: number, exclusiveMinimum: 0}
+      t_start:
+        type: [number, "null"]
+        description: >
+          Measure the deposit laid down from this time (s) at every end time after it;
+          null detects and excludes the start-up transient at each end time, as
+          `granmix analyse` does for a run of that duration.
+        minimum: 0
+        default: null
   timestep:
     type: object
     additionalProperties: false
