@@ -300,3 +300,32 @@ def test_dump_without_a_needed_column_is_refused(tmp_path):
     last.write_text(last.read_text().replace(" vz ", " omega ", 1))
     with pytest.raises(DumpFormatError, match=rf"{last.name}: line 9: column\(s\) \['vz'\] missing"):
         analyse_run(h.run_dir)
+
+
+def test_mpi4py_is_not_needed_to_import_or_run_serially():
+    import subprocess
+    import sys
+
+    code = ("import sys, os\n"
+            "for v in ('OMPI_COMM_WORLD_SIZE', 'PMI_SIZE', 'PMIX_RANK', 'MPI_LOCALNRANKS'):\n"
+            "    os.environ.pop(v, None)\n"
+            "import granmix, granmix.cli, granmix.dumps, granmix.analysis, granmix.kinematics\n"
+            "from granmix.parallel import world\n"
+            "c = world()\n"
+            "print(c.rank, c.size, 'mpi4py' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["0", "1", "False"]
+
+
+def test_serial_communicator():
+    from granmix.parallel import Communicator
+
+    c = Communicator(None)
+    assert (c.rank, c.size, c.is_root, c.owns(5)) == (0, 1, True, True)
+    assert c.gather(3) == [3] and c.bcast(4) == 4 and c.allreduce_int(7, "max") == 7
+    np.testing.assert_array_equal(c.reduce_array(np.array([1, 2]), "min"), [1, 2])
+    with pytest.raises(ValueError):
+        c.reduce_array(np.array([1.5]), "max")
+    with pytest.raises(KeyError):
+        c.agree(KeyError("x"))
+    c.agree(None)
