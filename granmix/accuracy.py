@@ -72,6 +72,8 @@ AXES: tuple[str, ...] = ("duration", "timestep", "scale")
 RECORD = "accuracy.json"
 #: CPU and wall time of one run, written next to run.json.
 COST = "cost.json"
+#: CPU time of interrupted segments of a run, summed into cost.json when it finishes.
+COST_SEGMENTS = "cost-segments.json"
 
 
 # ----------------------------------------------------------------------------- the study
@@ -99,6 +101,9 @@ class RunSpec:
         The resolved scene.
     study_only : bool
         True when ``N`` is below the scene validation limit (see :func:`resolve_scene`).
+    stop_time : float or None
+        A time-step run compared at ``timestep.end_time`` is run only up to it (s); its
+        scene, and so its box and feed, stay those of the full duration.
     """
 
     id: str
@@ -109,6 +114,7 @@ class RunSpec:
     overrides: dict[str, Any]
     scene: dict[str, Any]
     study_only: bool
+    stop_time: float | None = None
 
 
 @dataclass(frozen=True)
@@ -128,6 +134,7 @@ class Study:
     duration_points: tuple[str, ...]
     timestep_points: tuple[str, ...]
     timestep_values: tuple[int, ...]
+    timestep_end_time: float | None
     scale_points: tuple[str, ...]
     heaps: tuple[str, ...]
     runs: tuple[RunSpec, ...]
@@ -297,6 +304,15 @@ def load_study(source: str | Path | Mapping[str, Any], *, label: str | None = No
             continue
         specs[rid] = RunSpec(rid, p, h, int(scene["run"]["steps_per_collision"]),
                              tuple(a for a in AXES if a in axes), over, scene, study_only)
+    stop = ts.get("end_time")
+    ref_n = {r.steps_per_collision for r in specs.values() if "duration" in r.axes or "scale" in r.axes}
+    if stop is not None:
+        for rid, r in specs.items():
+            if r.axes == ("timestep",) and r.steps_per_collision not in ref_n:
+                if float(stop) > float(r.scene["run"]["duration"]) + 1e-9:
+                    raise ConfigError(f"{where}: timestep.end_time = {stop:g} s exceeds the duration "
+                                      f"{r.scene['run']['duration']:g} s of run {rid}")
+                specs[rid] = RunSpec(**{**r.__dict__, "stop_time": float(stop)})
     runs = tuple(specs.values())
     study = Study(
         name=data["study"], source=where, scene=str(scene_src), ranks=int(data.get("ranks", 1)),
@@ -305,6 +321,7 @@ def load_study(source: str | Path | Mapping[str, Any], *, label: str | None = No
         end_times=tuple(sorted(float(t) for t in dur["end_times"])),
         duration_t_start=None if dur.get("t_start") is None else float(dur["t_start"]), duration_points=d_points,
         timestep_points=t_points, timestep_values=tuple(sorted(int(n) for n in ts["steps_per_collision"])),
+        timestep_end_time=None if ts.get("end_time") is None else float(ts["end_time"]),
         scale_points=s_points, heaps=tuple(h for h, _ in heaps), runs=runs,
     )
     ref_steps = study.reference_steps
@@ -333,31 +350,73 @@ def write_run_dir(spec: RunSpec, outdir: str | Path) -> Path:
     from granmix.scenes import render
 
     out = Path(outdir)
-    if not spec.study_only:
+    if not spec.study_only and spec.stop_time is None:
         return render(spec.scene, out)
     import yaml
 
-    from granmix.config import MIN_STEPS_PER_COLLISION
     from granmix.geometry import write_bottom_stl
-    from granmix.scenes import derive, heap_geometry_from, render_input
+    from granmix.scenes import heap_geometry_from
 
-    derived = derive(spec.scene)
     scene_yaml = yaml.safe_dump(spec.scene, sort_keys=False)
     if (out / "scene.yaml").exists() and (out / "scene.yaml").read_text() != scene_yaml:
         raise ConfigError(f"{out}: the directory already holds a different scene (scene.yaml)")
     out.mkdir(parents=True, exist_ok=True)
+    derived, doc = _study_doc(spec)
     write_bottom_stl(heap_geometry_from(derived), out / "meshes" / "bottom.stl")
     for sub in ("post", "restart"):
         (out / sub).mkdir(exist_ok=True)
-    doc = {"scene": spec.scene, "derived": derived, "study_only": True,
-           "study_only_reason": (f"run.steps_per_collision = {spec.steps_per_collision} is below the validation "
-                                 f"limit {MIN_STEPS_PER_COLLISION}; built by granmix.accuracy to measure its error")}
-    for name, text in (("in.liggghts", render_input(spec.scene, derived)),
-                       ("scene.json", json.dumps(doc, indent=1)), ("scene.yaml", scene_yaml)):
+    _write_inputs(out, spec, derived, doc)
+    (out / "scene.yaml.in_progress").write_text(scene_yaml)
+    os.replace(out / "scene.yaml.in_progress", out / "scene.yaml")
+    return out
+
+
+def _study_doc(spec: RunSpec) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``derived`` and the ``scene.json`` document of a study-only or stopped run."""
+    from granmix.config import MIN_STEPS_PER_COLLISION
+    from granmix.scenes import derive
+
+    derived = derive(spec.scene)
+    doc: dict[str, Any] = {"scene": spec.scene, "derived": derived}
+    if spec.study_only:
+        doc["study_only"] = True
+        doc["study_only_reason"] = (f"run.steps_per_collision = {spec.steps_per_collision} is below the validation "
+                                    f"limit {MIN_STEPS_PER_COLLISION}; built by granmix.accuracy to measure its error")
+    if spec.stop_time is not None:
+        derived["steps_total"] = math.ceil(spec.stop_time / derived["dt"] - 1e-9)
+        doc["stop_time_s"] = spec.stop_time
+        doc["stop_reason"] = (f"a time-step run of the accuracy study, compared at {spec.stop_time:g} s: the scene "
+                              f"(box, feed) of {spec.scene['run']['duration']:g} s, run up to {spec.stop_time:g} s")
+    return derived, doc
+
+
+def _write_inputs(out: Path, spec: RunSpec, derived: dict[str, Any], doc: dict[str, Any]) -> None:
+    from granmix.scenes import render_input
+
+    for name, text in (("in.liggghts", render_input(spec.scene, derived)), ("scene.json", json.dumps(doc, indent=1))):
         tmp = out / f"{name}.in_progress"
         tmp.write_text(text)
         os.replace(tmp, out / name)
-    return out
+
+
+def apply_stop(spec: RunSpec, outdir: str | Path) -> bool:
+    """Bring an unfinished run directory's step count in line with ``spec.stop_time``.
+
+    A directory rendered for the full duration (same scene) is given the stopped run's
+    ``steps_total``, so the next ``granmix run`` resumes from its newest restart file and
+    ends at the stop time. Returns True when the directory was changed.
+    """
+    out = Path(outdir)
+    if spec.stop_time is None or (out / "run.json").exists():
+        return False
+    current = json.loads((out / "scene.json").read_text())
+    derived, doc = _study_doc(spec)
+    if current.get("derived", {}).get("steps_total") == derived["steps_total"]:
+        return False
+    if current["scene"] != spec.scene:
+        raise ConfigError(f"{out}: the directory holds a different scene; remove it to rerun")
+    _write_inputs(out, spec, derived, doc)
+    return True
 
 
 def simulate(study: Study, run: str, *, root: str | Path = "results", ranks: int | None = None,
@@ -374,15 +433,29 @@ def simulate(study: Study, run: str, *, root: str | Path = "results", ranks: int
     out = study.run_dir(run, root)
     if not (out / "scene.json").exists():
         write_run_dir(spec, out)
+    apply_stop(spec, out)
     finished = (out / "run.json").exists()
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    info = run_engine(out, ranks=ranks or study.ranks, mpi=mpi or study.mpi, progress=progress)
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+
+    def used() -> float:
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+    earlier_path = out / COST_SEGMENTS
+    earlier = json.loads(earlier_path.read_text()) if earlier_path.exists() else []
+    try:
+        info = run_engine(out, ranks=ranks or study.ranks, mpi=mpi or study.mpi, progress=progress)
+    except BaseException:
+        # An interrupted segment's CPU time is kept for the run that resumes it.
+        earlier.append({"cpu_s": used(), "source": "interrupted segment (launcher's children)"})
+        earlier_path.write_text(json.dumps(earlier, indent=1) + "\n")
+        raise
     if not finished or not (out / COST).exists():
-        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        cpu = used() + sum(float(e["cpu_s"]) for e in earlier)
         cost = {"wall_s": info["wall_time_s"], "ranks": info["ranks"],
                 "cpu_s": cpu if not finished and cpu > 0 else None,
-                "cpu_rule": "user + system time of the launcher's child processes"}
+                "cpu_rule": "user + system time of the launcher's child processes, over every segment",
+                "segments_before": earlier}
         tmp = out / f"{COST}.in_progress"
         tmp.write_text(json.dumps(cost, indent=1) + "\n")
         os.replace(tmp, out / COST)
@@ -477,6 +550,13 @@ def measure_run(study: Study, run: str, *, root: str | Path = "results", blocks:
     derived = json.loads((out / "scene.json").read_text())["derived"]
     dt = float(derived["dt"])
     steps, work = particle_steps(out)
+    # A stopped run (spec.stop_time) may have logged, dumped and spent time past its end
+    # in the segment that was stopped; only what lies up to steps_total counts.
+    last_step = int(derived["steps_total"])
+    full_work = float(work[-1])
+    keep = steps <= last_step
+    steps, work = steps[keep], work[keep]
+    over = full_work / float(work[-1]) if float(work[-1]) > 0 else 1.0
     finished = (out / "run.json").exists()
     if finished:
         info = json.loads((out / "run.json").read_text())
@@ -491,8 +571,10 @@ def measure_run(study: Study, run: str, *, root: str | Path = "results", blocks:
     else:
         raise AnalysisError(f"{out}: no run.json, so the run has not finished; measure it with allow_unfinished")
     cost = json.loads((out / COST).read_text()) if (out / COST).exists() else {}
-    wall, cpu = float(info["wall_time_s"]), cost.get("cpu_s")
-    full = analyse_run(out, blocks=blocks, require_finished=finished)
+    wall, cpu = float(info["wall_time_s"]) / over, cost.get("cpu_s")
+    cpu = cpu / over if cpu is not None else None
+    files_all = [f for f in dump_files(out) if int(f.name.split(".")[1]) <= last_step]
+    full = analyse_run(out, blocks=blocks, require_finished=finished, dumps=files_all)
     assert full is not None
     write_outputs(out, full)
     base = {"run": spec.id, "point": spec.point, "heap": spec.heap, "N": spec.steps_per_collision,
@@ -505,7 +587,7 @@ def measure_run(study: Study, run: str, *, root: str | Path = "results", blocks:
              **_row_from_metrics(full.metrics)}
     rows = []
     if "duration" in spec.axes and spec.point in study.duration_points:
-        files = dump_files(out)
+        files = files_all
         fsteps = [int(f.name.split(".")[1]) for f in files]
         for t in study.end_times:
             use = [f for f, s in zip(files, fsteps) if s * dt <= t + 0.5 * dt]
@@ -527,7 +609,18 @@ def measure_run(study: Study, run: str, *, root: str | Path = "results", blocks:
                 row.update({"xbar_l": None, "offset": None, "uncertainty": None, "class": "undetermined",
                             "error": str(err)})
             rows.append(row)
-    record = {"run": whole, "duration": rows}
+    record: dict[str, Any] = {"run": whole, "duration": rows}
+    t_cmp = study.timestep_end_time
+    if t_cmp is not None and "timestep" in spec.axes and spec.point in study.timestep_points:
+        use = [f for f in files_all if int(f.name.split(".")[1]) * dt <= t_cmp + 0.5 * dt]
+        end_step = max(int(f.name.split(".")[1]) for f in use)
+        share = cost_share(steps, work, end_step)
+        res = analyse_run(out, blocks=blocks, dumps=use, require_finished=finished)
+        assert res is not None
+        record["timestep"] = {**base, "duration_s": end_step * dt, "wall_s": wall * share,
+                              "cpu_s": cpu * share if cpu is not None else None,
+                              "particles": res.metrics["frames"]["particles_last"],
+                              "particle_steps": float(work[-1]) * share, **_row_from_metrics(res.metrics)}
     tmp = out / f"{RECORD}.in_progress"
     tmp.write_text(json.dumps(record, indent=1, default=_json_default) + "\n")
     os.replace(tmp, out / RECORD)
@@ -572,7 +665,7 @@ def collect(study: Study, records: Mapping[str, Mapping[str, Any]]) -> "pd.DataF
             for r in rec.get("duration", []):
                 rows.append({"axis": "duration", "setting": r["duration_s"], **r})
         if spec.point in study.timestep_points and "timestep" in spec.axes:
-            rows.append({"axis": "timestep", "setting": spec.steps_per_collision, **whole})
+            rows.append({"axis": "timestep", "setting": spec.steps_per_collision, **rec.get("timestep", whole)})
         if spec.point in study.scale_points and "scale" in spec.axes:
             rows.append({"axis": "scale", "setting": spec.heap, **whole})
     df = pd.DataFrame(rows)

@@ -237,3 +237,40 @@ def test_report_without_records_fails(tmp_path):
 
     with pytest.raises(AnalysisError, match="no run of study"):
         acc.report(study(), root=tmp_path)
+
+
+def test_timestep_end_time_stops_the_other_steps_only(tmp_path):
+    s = study(timestep={"points": ["mixed"], "steps_per_collision": [10, 20, 40], "end_time": 1.0})
+    stopped = {r.steps_per_collision: r.stop_time for r in s.runs if r.point == "mixed" and r.heap == "small"}
+    assert stopped == {10: 1.0, 20: None, 40: 1.0}
+    with pytest.raises(ConfigError, match="exceeds the duration"):
+        study(timestep={"points": ["mixed"], "steps_per_collision": [10, 20], "end_time": 2.0})
+    spec = [r for r in s.runs if r.steps_per_collision == 40][0]
+    # a directory rendered for the whole duration (same scene) is brought to the stop
+    full = acc.RunSpec(**{**spec.__dict__, "stop_time": None})
+    out = acc.write_run_dir(full, tmp_path / spec.id)
+    whole = json.loads((out / "scene.json").read_text())["derived"]
+    assert acc.apply_stop(spec, out)
+    doc = json.loads((out / "scene.json").read_text())
+    dt = doc["derived"]["dt"]
+    assert doc["derived"]["steps_total"] == round(1.0 / dt) < whole["steps_total"]
+    assert doc["derived"]["geometry"] == whole["geometry"]  # same box and feed
+    assert doc["stop_time_s"] == 1.0
+    assert f"run             {round(1.0 / dt)} upto" in (out / "in.liggghts").read_text()
+    assert not acc.apply_stop(spec, out)  # already applied
+    (out / "run.json").write_text("{}")
+    assert not acc.apply_stop(spec, out)  # a finished run is never changed
+
+
+def test_timestep_rows_use_the_comparison_record():
+    s = study(timestep={"points": ["mixed"], "steps_per_collision": [10, 20, 40], "end_time": 1.0})
+    rec = _synthetic_records(s)
+    for r in s.runs:
+        if r.point == "mixed" and r.heap == "small":
+            rec[r.id]["timestep"] = {**rec[r.id]["run"], "duration_s": 1.0, "offset": 0.01 * r.steps_per_collision / 10,
+                                     "uncertainty": 0.001}
+    ts = acc.collect(s, rec)
+    ts = ts[ts["axis"] == "timestep"].set_index("setting")
+    assert ts.loc[40, "offset"] == pytest.approx(0.04) and ts.loc[40, "deviation"] == 0
+    assert ts.loc[20, "deviation"] == pytest.approx(-0.02)
+    assert set(ts["duration_s"]) == {1.0}

@@ -118,6 +118,14 @@ properties:
         minItems: 1
         uniqueItems: true
         items: {type: integer, minimum: 4, maximum: 1000}
+      end_time:
+        type: [number, "null"]
+        description: >
+          Compare the time steps on the deposit laid down up to this time (s); the runs
+          of this axis other than the reference keep the reference's scene (so the same
+          box and feed) but are run only up to it. null compares whole runs.
+        exclusiveMinimum: 0
+        default: null
   scale:
     type: object
     additionalProperties: false
