@@ -737,10 +737,14 @@ def analyse_run(
             known = (types >= 0) & (types <= tmax)
             known[known] = known_type[types[known]]
             n_unknown = int((~known).sum())
-            ids, types = ids[known], types[known]
-            x, z = frame["x"][known], frame["z"][known]
-            vx, vz = frame["vx"][known], frame["vz"][known]
-            r = frame["radius"][known] if "radius" in frame else radius_of_type[types]
+            if n_unknown:
+                ids, types = ids[known], types[known]
+                x, z = frame["x"][known], frame["z"][known]
+                vx, vz = frame["vx"][known], frame["vz"][known]
+                r = frame["radius"][known] if "radius" in frame else radius_of_type[types]
+            else:  # the usual case: no copies
+                x, z, vx, vz = frame["x"], frame["z"], frame["vx"], frame["vz"]
+                r = frame["radius"] if "radius" in frame else radius_of_type[types]
             if ids.size and ids.min() < 0:
                 raise DumpFormatError(f"{frame.path}: line {frame.line}: negative particle id {ids.min()}")
             speed = np.hypot(vx, vz)
