@@ -11,7 +11,8 @@ file:
 
 Each reader runs in its own subprocess so that its peak memory (``VmHWM``, the peak
 resident set, minus the resident set after imports) is its own.  Each is timed twice,
-alternating, and the faster run is kept: the machine may be shared.  Prints MB/s, the ratios to loadtxt
+alternating, and the run with less CPU time is kept; MB/s and ratios are computed from
+CPU time, which a shared machine disturbs far less than wall time (printed beside it).  Prints MB/s, the ratios to loadtxt
 and to pandas, and peak memory in frames' worth.  Then times the analysis
 (``granmix.analysis.analyse_run``, as ``granmix analyse`` runs it) on a multi-frame
 dump serially and under ``mpirun -n 2``: wall time of the analysis on each rank and
@@ -86,8 +87,13 @@ def status_kb(key):
             return int(line.split()[1])
 
 path, which, n, offsets = sys.argv[1], sys.argv[2], int(sys.argv[3]), json.loads(sys.argv[4])
+# warm-up: both parsers load further code on first use; keep it out of the peak
+import io
+np.loadtxt(io.StringIO("1 2\n"))
+pd.read_csv(io.BytesIO(b"1 2\n"), sep=" ", header=None)
+pd.read_csv(io.BytesIO(b"1 2\n"), sep=r"\s+", header=None)
 base = status_kb("VmRSS")
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 rows = 0
 if which == "loadtxt":
     with open(path) as fh:
@@ -109,10 +115,10 @@ elif which == "granmix":
 elif which == "granmix-analysis-columns":
     for f in read_frames(path, columns=["id", "type", "x", "z", "vx", "vz"]):
         rows += len(f)
-seconds = time.perf_counter() - t0
+seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
 # VmHWM: this process's own peak resident set (ru_maxrss would carry the parent's over exec)
 peak = status_kb("VmHWM")
-print(json.dumps({"seconds": seconds, "rows": rows, "peak_kb": peak - base}))
+print(json.dumps({"seconds": seconds, "cpu": cpu, "rows": rows, "peak_kb": peak - base}))
 """
 
 
@@ -231,15 +237,16 @@ def main() -> int:
             for which in ("loadtxt", "pandas", "granmix", "granmix-analysis-columns"):
                 r = time_reader(path, which, n, offsets)
                 assert r["rows"] == n * args.frames, r
-                if which not in res or r["seconds"] < res[which]["seconds"]:
+                if which not in res or r["cpu"] < res[which]["cpu"]:
                     res[which] = r
-        print(f"{'reader':28s} {'s':>7s} {'MB/s':>7s} {'x loadtxt':>10s} {'x pandas':>9s} "
+        print("MB/s and ratios from CPU time (robust on a shared machine); wall time beside it")
+        print(f"{'reader':28s} {'CPU s':>7s} {'wall s':>7s} {'MB/s':>7s} {'x loadtxt':>10s} {'x pandas':>9s} "
               f"{'peak MB':>8s} {'peak/frame(text)':>17s} {'peak/frame(array)':>18s}")
         for which, r in res.items():
-            mbps = size / r["seconds"] / 1e6
+            mbps = size / r["cpu"] / 1e6
             peak = r["peak_kb"] * 1024
-            print(f"{which:28s} {r['seconds']:7.2f} {mbps:7.1f} "
-                  f"{res['loadtxt']['seconds'] / r['seconds']:10.2f} {res['pandas']['seconds'] / r['seconds']:9.2f} "
+            print(f"{which:28s} {r['cpu']:7.2f} {r['seconds']:7.2f} {mbps:7.1f} "
+                  f"{res['loadtxt']['cpu'] / r['cpu']:10.2f} {res['pandas']['cpu'] / r['cpu']:9.2f} "
                   f"{peak / 1e6:8.1f} {peak / frame_text:17.2f} {peak / frame_array:18.2f}")
         bench_analyse(tmp, args.analyse_rows, args.analyse_frames, not args.no_mpi)
     finally:
