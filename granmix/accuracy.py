@@ -62,6 +62,7 @@ __all__ = [
     "axis_table",
     "choose_defaults",
     "scaling_bias",
+    "duration_needed",
     "plot_axis",
     "report",
 ]
@@ -771,6 +772,40 @@ def _max_or_none(series: Any) -> float | None:
     return max(vals) if vals else None
 
 
+def duration_needed(table: "pd.DataFrame", study: Study) -> list[dict[str, Any]]:
+    """Extrapolated duration at which each duration point's uncertainty alone fits the band.
+
+    The deposit after the start-up transient grows linearly in time, so its jackknife
+    error falls as ``se = a / sqrt(T - t_s)`` with ``t_s`` the start of the measured
+    deposit. ``a`` is the median of ``se * sqrt(T - t_s)`` over the point's rows in the
+    later half of its end times that found a steady window; the duration needed is
+    ``t_s + (sigmas * a / band)^2`` (``t_s`` of the longest row), and its CPU time the
+    reference's times ``(T_needed / T_ref)^2`` (the heap fills linearly). Each entry
+    also gives the measured ``a``.
+    """
+    import numpy as np
+
+    sub = table[(table["axis"] == "duration") & table["uncertainty"].notna()] if len(table) else table
+    out = []
+    for point, g in sub.groupby("point"):
+        g = g.assign(T=g["setting"].astype(float), ts=g["t_start_s"].astype(float),
+                     se=g["uncertainty"].astype(float)).sort_values("T")
+        late = g[(g["T"] >= g["T"].median()) & g["steady"].astype(bool) & (g["T"] > g["ts"])]
+        if late.empty:
+            continue
+        a = float(np.median(late["se"].to_numpy() * np.sqrt((late["T"] - late["ts"]).to_numpy())))
+        ref = g.iloc[-1]
+        t_s = float(ref["ts"])
+        need = t_s + (study.sigmas * a / study.band) ** 2
+        cpu = ref["cpu_s"] if ref["cpu_s"] is not None and ref["cpu_s"] == ref["cpu_s"] else None
+        scale = (need / float(ref["T"])) ** 2
+        out.append({"point": point, "a": a, "t_start_s": t_s, "duration_needed_s": need,
+                    "reference_duration_s": float(ref["T"]),
+                    "cpu_needed_s": float(cpu) * scale if cpu is not None else None,
+                    "wall_needed_s": float(ref["wall_s"]) * scale})
+    return out
+
+
 def scaling_bias(table: "pd.DataFrame", study: Study) -> list[dict[str, Any]]:
     """Offset of the smallest heap minus that of the largest heap run, per point.
 
@@ -834,9 +869,11 @@ def plot_axis(table: "pd.DataFrame", axis: str, *, band: float = 0.015, sigmas: 
     top.axhspan(-band, band, color="0.85", zorder=0, label=f"mixed band ±{band:g}")
     top.axhline(0, color="0.5", lw=0.5)
     top.set_ylabel(f"xbar_l - 0.5 (bars: {sigmas:g} se)")
-    top.set_title(f"Cost against accuracy: {_TITLES[axis]}", fontsize=10)
+    top.set_title(_TITLES[axis], fontsize=9)
     top.legend(fontsize=7)
     bottom.axhline(band, color="k", lw=0.8, ls=":", label=f"band {band:g}")
+    if sigmas > 0:
+        bottom.axhline(band / sigmas, color="k", lw=0.8, ls="-.", label=f"largest uncertainty {band / sigmas:g}")
     bottom.set_xscale("log")
     bottom.set_yscale("log")
     ranks = sorted(set(int(r) for r in sub["ranks"])) if len(sub) else [1]
@@ -919,9 +956,10 @@ def report(study: Study, *, root: str | Path = "results", outdir: str | Path | N
         plt.close(fig)
     defaults = choose_defaults(table, study)
     bias = scaling_bias(table, study)
+    needed = duration_needed(table, study)
     missing = [r.id for r in study.runs if r.id not in records]
     summary = {"study": study.name, "band": study.band, "sigmas": study.sigmas, "defaults": defaults,
-               "scaling_bias": bias, "runs_measured": sorted(records), "runs_missing": missing,
+               "scaling_bias": bias, "duration_needed": needed, "runs_measured": sorted(records), "runs_missing": missing,
                "figures": figures}
     (out / "defaults.json").write_text(json.dumps(summary, indent=1, default=_json_default) + "\n")
     text = markdown_table(table)

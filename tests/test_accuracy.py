@@ -274,3 +274,19 @@ def test_timestep_rows_use_the_comparison_record():
     assert ts.loc[40, "offset"] == pytest.approx(0.04) and ts.loc[40, "deviation"] == 0
     assert ts.loc[20, "deviation"] == pytest.approx(-0.02)
     assert set(ts["duration_s"]) == {1.0}
+
+
+def test_duration_needed_extrapolates_the_uncertainty():
+    s = study()
+    rec = _synthetic_records(s)
+    # se = 0.01 / sqrt(T - 0.3) at the later end times: 2 se <= 0.015 needs T = 0.3 + (2 x 0.01 / 0.015)^2
+    for r in rec.values():
+        for row in r["duration"]:
+            row["uncertainty"] = 0.01 / np.sqrt(row["duration_s"] - 0.3)
+    table = acc.collect(s, rec)
+    need = {n["point"]: n for n in acc.duration_needed(table, s)}
+    assert set(need) == {"rising", "mixed"}
+    assert need["mixed"]["a"] == pytest.approx(0.01)
+    assert need["mixed"]["duration_needed_s"] == pytest.approx(0.3 + (2 * 0.01 / 0.015) ** 2)
+    ratio = (need["mixed"]["duration_needed_s"] / 1.5) ** 2
+    assert need["mixed"]["cpu_needed_s"] == pytest.approx(100.0 * ratio)

@@ -121,5 +121,9 @@ def _print_defaults(summary: dict[str, Any]) -> None:
         print(f"Scaling bias at {b['point']}: offset({b['small']}) - offset({b['large']}) = "
               f"{b['bias']:+.4f} +- {b['bias_se']:.4f} ({b['offset_small']:+.4f} vs {b['offset_large']:+.4f}; "
               f"classes {b['classes'][0]} / {b['classes'][1]})")
+    for n in summary.get("duration_needed", []):
+        cpu = f", about {n['cpu_needed_s']:.0f} CPU s per run" if n["cpu_needed_s"] is not None else ""
+        print(f"Duration for {k:g} se <= {band:g} at {n['point']}: about {n['duration_needed_s']:.1f} s "
+              f"(se = {n['a']:.4f} / sqrt(T - {n['t_start_s']:g} s){cpu})")
     if summary["runs_missing"]:
         print(f"Runs not measured: {', '.join(summary['runs_missing'])}")
