@@ -2,7 +2,11 @@
 
 Usage::
 
-    python bench/calibration_scene.py HEAP_RUN_DIR CHUTE_RUN_DIR [CHUTE_RUN_DIR ...]
+    python bench/calibration_scene.py [HEAP_RUN_DIR CHUTE_RUN_DIR [CHUTE_RUN_DIR ...]]
+
+Without arguments it renders and runs, in a temporary directory, the demo heap
+(``R_d = 1.5``, ``R_rho = 1``, feed ``c_l = 0.1``) and the default chute at the same
+ratios started from ``c_l = 0.25``, one rank each (a few minutes on an idle core).
 
 Both kinds of run are measured the same way: frames 0.1 s apart (the demo heap's dump
 interval; the chute's frames are thinned to it), per-bin ``y = w_l / (gamma_dot d_s)``
@@ -102,10 +106,27 @@ def _summary(kind: str, run_dir: Path, info: float, n: int, c_lo: float, c_hi: f
             "info_per_1e9_particle_steps": info / ps * 1e9, "info_per_wall_h": info / wall_h}
 
 
+def _run_defaults(work: Path) -> list[str]:
+    from granmix.chute import render as render_chute
+    from granmix.runner import run
+    from granmix.scenes import render as render_heap
+
+    heap_dir = render_heap("demo", work / "heap")
+    chute_dir = render_chute({"species": {"R_d": 1.5, "R_rho": 1.0}, "mixture": {"c_l": 0.25}}, work / "chute")
+    for d in (heap_dir, chute_dir):
+        run(d, progress=False)
+    return [str(heap_dir), str(chute_dir)]
+
+
 def main(argv: list[str]) -> int:
-    if len(argv) < 2:
+    if len(argv) == 1:
         print(__doc__)
         return 2
+    if not argv:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            return main(_run_defaults(Path(tmp)))
     rows = [heap(Path(argv[0]))] + [chute(Path(p)) for p in argv[1:]]
     keys = list(rows[0])
     print("\t".join(keys))

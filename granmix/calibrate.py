@@ -617,7 +617,8 @@ def fit_table(table: "pd.DataFrame", *, c_l_errors: bool = True) -> "pd.DataFram
     -------
     pandas.DataFrame
         Columns ``role, R_d, R_rho, n, C_1, C_1_se, C_2, C_2_se, cov_12, chi2, dof,
-        chi2_dof, p_value, scale, c_min, c_max, C_3, C_3_se, delta_chi2``.
+        chi2_dof, p_value, scale, c_min, c_max, C_3, C_3_se, delta_chi2, shear_trend,
+        shear_trend_se`` (the last two from :func:`_shear_trend`).
     """
     import pandas as pd
 
@@ -627,14 +628,36 @@ def fit_table(table: "pd.DataFrame", *, c_l_errors: bool = True) -> "pd.DataFram
             continue
         f = fit_point(g["c_l"].to_numpy(), g["y_fit"].to_numpy(), g["y_se"].to_numpy(),
                       g["c_l_se"].to_numpy() if c_l_errors else None)
+        trend, trend_se = _shear_trend(f, g)
         out.append({
             "role": role, "R_d": R_d, "R_rho": R_rho, "n": f.n,
             "C_1": f.C_1, "C_1_se": f.C_1_se, "C_2": f.C_2, "C_2_se": f.C_2_se,
             "cov_12": float(f.cov[0, 1] * f.scale**2), "chi2": f.chi2, "dof": f.dof, "chi2_dof": f.chi2_dof,
             "p_value": f.p_value, "scale": f.scale, "c_min": f.c_range[0], "c_max": f.c_range[1],
             "C_3": f.cubic_C_3, "C_3_se": f.cubic_C_3_se, "delta_chi2": f.cubic_delta_chi2,
+            "shear_trend": trend, "shear_trend_se": trend_se,
         })
     return pd.DataFrame(out)
+
+
+def _shear_trend(f: PointFit, g: "pd.DataFrame") -> tuple[float, float]:
+    """Slope of the fit residuals against ``ln gamma_dot`` (weighted), and its error.
+
+    The model makes ``w_l`` proportional to the local shear rate; a residual slope well
+    beyond its error says ``w_l / (gamma_dot d_s)`` also depends on the shear rate (or on
+    what goes with it: depth, pressure, inertial number).
+    """
+    y_hat, _ = f.predict(g["c_l"].to_numpy())
+    r = g["y_fit"].to_numpy() - y_hat
+    x = np.log(g["shear_rate"].to_numpy())
+    x = x - np.average(x, weights=1 / g["y_se"].to_numpy() ** 2)
+    if len(r) < 3 or not np.ptp(x) > 1e-9:
+        return math.nan, math.nan
+    X = np.stack([np.ones_like(x), x], axis=1)
+    beta, cov, chi2 = _wls(X, r, g["y_se"].to_numpy())
+    dof = len(r) - 2
+    scale = math.sqrt(max(1.0, chi2 / dof)) if dof > 0 else 1.0
+    return float(beta[1]), float(scale * math.sqrt(cov[1, 1]))
 
 
 # ---------------------------------------------------------------------- surfaces over (R_d, R_rho)
@@ -850,7 +873,29 @@ def analyse_table(cfg: Mapping[str, Any], table: "pd.DataFrame") -> dict[str, An
         "selected": sel, "fits": fits, "surfaces": (s1, s2),
         "checks": surface_checks(fits, sel, s1, s2), "seeds": seed_checks(fits),
         "sanity": sanity_checks(fits, s1, s2),
+        "sensitivity": sensitivity(table, an),
     }
+
+
+def sensitivity(table: "pd.DataFrame", analysis: Mapping[str, Any]) -> "pd.DataFrame":
+    """Point fits of the ``fit`` role under other selections: the chosen one, without the
+    diffusion correction, and with the flowing-layer threshold raised to 0.25 of the
+    largest shear rate (only the faster-sheared bins)."""
+    import pandas as pd
+
+    variants = [
+        ("as configured", dict(analysis)),
+        ("no diffusion correction", {**analysis, "diffusion_correction": False}),
+        ("shear rate >= 0.25 of largest", {**analysis, "min_shear_rate": 0.25}),
+    ]
+    parts = []
+    for label, an in variants:
+        sel = select_bins(table[table["role"] == "fit"], min_solid_fraction=an["min_solid_fraction"],
+                          min_shear_rate=an["min_shear_rate"], diffusion_correction=an["diffusion_correction"])
+        f = fit_table(sel)
+        f.insert(0, "selection", label)
+        parts.append(f)
+    return pd.concat(parts, ignore_index=True)
 
 
 def sanity_checks(fits: "pd.DataFrame", s1: Surface, s2: Surface) -> list[dict[str, Any]]:
@@ -961,7 +1006,7 @@ def _fmt(v: Any, nd: int = 4) -> str:
         f = float(v)
     except (TypeError, ValueError):
         return str(v)
-    return "nan" if not math.isfinite(f) else f"{f:.{nd}g}" if abs(f) >= 1e4 or (f != 0 and abs(f) < 1e-3) else f"{f:.{nd}f}"
+    return "nan" if not math.isfinite(f) else f"{f:.{nd}g}"
 
 
 def _md_table(df: "pd.DataFrame", cols: Sequence[str]) -> str:
@@ -980,9 +1025,10 @@ def report_text(cfg: Mapping[str, Any], result: Mapping[str, Any], costs: "pd.Da
     lines.append("## Point fits: w_l/(gamma_dot d_s) = (1 - c_l)(C_1 + C_2 c_l)\n")
     lines.append("Errors are the weighted-least-squares ones scaled by `scale = sqrt(max(1, chi2/dof))`. "
                  "`C_3` is the coefficient of an added `(1 - c_l) c_l^2` term: where `|C_3|/C_3_se` is well above 2 "
-                 "the quadratic form does not describe the data.\n")
+                 "the quadratic form does not describe the data. `shear_trend` is the slope of the residuals against "
+                 "ln gamma_dot: where it is well beyond its error, w_l is not proportional to the shear rate alone.\n")
     lines.append(_md_table(fits, ["role", "R_d", "R_rho", "n", "C_1", "C_1_se", "C_2", "C_2_se", "chi2_dof", "p_value",
-                                  "c_min", "c_max", "C_3", "C_3_se"]))
+                                  "c_min", "c_max", "C_3", "C_3_se", "shear_trend", "shear_trend_se"]))
     eq = []
     for _, r in fits.iterrows():
         ceq = -r["C_1"] / r["C_2"] if r["C_2"] != 0 else math.nan
@@ -1000,6 +1046,9 @@ def report_text(cfg: Mapping[str, Any], result: Mapping[str, Any], costs: "pd.Da
     if not seeds.empty:
         lines.append("\n## Seed repeat (a: grid seeds, b: other seeds)\n")
         lines.append(_md_table(seeds, ["R_d", "R_rho", "C_1_a", "C_1_b", "z_1", "C_2_a", "C_2_b", "z_2"]))
+    if "sensitivity" in result:
+        lines.append("\n## Sensitivity of the point fits to the selection\n")
+        lines.append(_md_table(result["sensitivity"], ["selection", "R_d", "R_rho", "n", "C_1", "C_1_se", "C_2", "C_2_se", "chi2_dof"]))
     lines.append("\n## Physics anchors (evaluated, not imposed)\n")
     lines.append(_md_table(pd.DataFrame(result["sanity"]).fillna("-"), ["check", "value", "error", "pass"]))
     if costs is not None and not costs.empty:
