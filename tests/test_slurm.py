@@ -38,16 +38,20 @@ SNAKEMAKE = Path(sys.executable).with_name("snakemake")
 class Workflow:
     """A workflow to run under both profiles and what to compare in its summaries.
 
-    ``key`` names the case-id column of ``results/<grid>/summary.csv``; ``compare``
-    the columns that must be equal between the runs (wall times, say, are not);
-    ``engine_logs`` is a glob, relative to the working directory, matching the
-    LIGGGHTS log of every case, which tells on how many ranks the case ran.
+    ``targets`` are what both runs build (the summaries are all the test compares).
+    In ``results/<grid>/summary.csv``, ``key`` names the case-id column and every
+    other column must be equal between the runs except those in ``ignore`` (wall
+    times); ``required`` columns must be there. ``engine_logs`` is a glob, relative to
+    the working directory, matching the LIGGGHTS log of every case, which tells on
+    how many ranks the case ran.
     """
 
     snakefile: Path
     configfile: Path
+    targets: tuple[str, ...]
     key: str
-    compare: tuple[str, ...]
+    required: tuple[str, ...]
+    ignore: tuple[str, ...]
     engine_logs: str
     timeout: float  # seconds, per run
 
@@ -55,22 +59,29 @@ class Workflow:
 TOY = Workflow(
     snakefile=REPO / "tests" / "slurm" / "toy" / "Snakefile",
     configfile=REPO / "tests" / "slurm" / "toy" / "config.yaml",
+    targets=("results/toy/summary.csv",),
     key="case",
-    compare=("gravity", "zmean"),
+    required=("zmean",),
+    ignore=(),
     engine_logs="runs/*/liggghts.log",
     timeout=300,
 )
 PROJECT = Workflow(
     snakefile=REPO / "Snakefile",
     configfile=REPO / "workflow" / "config" / "test.yaml",
+    # The grid table only: the figures add jobs but nothing to compare.
+    targets=("results/test/summary.csv",),
     key="id",
-    compare=("xbar_l",),
+    required=("xbar_l", "ranks", "particles"),
+    ignore=("wall_time_s",),
     engine_logs="**/log.liggghts",
     timeout=1200,
 )
 
-# The workflow these tests submit: the toy until the project's test grid exists.
-WORKFLOW = TOY
+# The workflow these tests submit: the project's test grid (three tiny heaps on two
+# ranks). TOY, a one-second stand-in with the same shape, is kept for working on the
+# cluster or the profiles without waiting for real heaps.
+WORKFLOW = PROJECT
 
 # Options only this test cluster needs, on top of the SLURM profile:
 SLURM_TEST_OPTIONS = [
@@ -148,6 +159,7 @@ def _snakemake(workflow: Workflow, profile: str, workdir: Path, env: dict[str, s
     cmd: list[object] = [
         SNAKEMAKE, "--snakefile", workflow.snakefile, "--profile", PROFILES / profile,
         "--configfile", workflow.configfile, "--directory", workdir, *extra,
+        *workflow.targets,
     ]
     t0 = time.monotonic()
     proc = _run(cmd, env=env, timeout=workflow.timeout)
@@ -163,10 +175,11 @@ def _read_summary(path: Path, workflow: Workflow) -> dict[str, dict[str, str]]:
         rows = list(csv.DictReader(f))
     if not rows:
         raise AssertionError(f"{path} has no cases")
-    missing = [c for c in (workflow.key, *workflow.compare) if c not in rows[0]]
+    missing = [c for c in (workflow.key, *workflow.required) if c not in rows[0]]
     if missing:
         raise AssertionError(f"{path} lacks the column(s) {missing}; it has {list(rows[0])}")
-    return {row[workflow.key]: {c: row[c] for c in workflow.compare} for row in rows}
+    return {row[workflow.key]: {c: v for c, v in row.items() if c not in workflow.ignore}
+            for row in rows}
 
 
 def _ranks(workdir: Path) -> dict[str, list[int]]:
