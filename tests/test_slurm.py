@@ -148,7 +148,7 @@ def _local_env() -> dict[str, str]:
     env = dict(os.environ)
     if os.geteuid() == 0:
         # Open MPI's mpiexec refuses to run as root unless both are set (CI runs as
-        # root); the local profile deliberately does not set them for everyone.
+        # root). `granmix run` sets them itself; the toy calls mpiexec directly.
         env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
         env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
     return env

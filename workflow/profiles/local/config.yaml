@@ -7,13 +7,14 @@ cores: 2
 
 # MPI ranks take cores too: the simulation rule asks for as many threads as it has
 # ranks (`tasks`), so the local scheduler never runs more ranks than there are cores.
-# The launcher stays the rule's default, `mpiexec`, found on PATH; nothing is
+# The launcher is the grid file's `mpi` (default `mpiexec`, found on PATH); nothing is
 # overridden here.
 #
 # Running as root (containers, CI): Open MPI's mpiexec refuses to start as root
-# unless both OMPI_ALLOW_RUN_AS_ROOT=1 and OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 are set in
-# the environment. That is a property of the machine, not of the workflow, so it is
-# not set here; the test suite sets the two variables when it runs as root.
+# unless both OMPI_ALLOW_RUN_AS_ROOT=1 and OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 are set.
+# That is a property of the machine, not of the workflow, so it is not set here:
+# `granmix run` sets both for its launcher when it runs as root, and anything else
+# launched by hand as root needs them in the environment.
 
 # A case that fails (a diverging simulation, say) should not stop the other cases of
 # a grid; the summary waits for all of them and so is not made until it is fixed.

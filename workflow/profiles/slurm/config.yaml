@@ -29,7 +29,8 @@ default-resources:
   # its own from the particle count.
   mem_mb: 2000
 
-# The simulation rule runs `{resources.mpi} -n {resources.tasks} liggghts ...`.
+# The simulation rule starts `{resources.mpi} -n {resources.tasks} liggghts ...` (through
+# `granmix run`); the value here replaces the grid file's `mpi` on the cluster.
 # A --set-resources on the command line replaces this whole section: repeat both
 # entries there.
 set-resources:
