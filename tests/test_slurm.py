@@ -1,7 +1,7 @@
 """The workflow on a real SLURM cluster gives the same results as on one machine.
 
 A single-node cluster is brought up from Debian's packages by ``tests/slurm/cluster.sh``
-(slurm-wlm, munge; installed when missing). The workflow then runs twice from scratch,
+(slurm-wlm, munge, libpmix-dev; installed when missing). The workflow then runs twice from scratch,
 once through ``workflow/profiles/slurm`` (every job an ``sbatch`` submission, the MPI
 ranks started by ``srun``) and once through ``workflow/profiles/local`` (``mpiexec``),
 and every ``results/<grid>/summary.csv`` must agree case by case. LIGGGHTS is
@@ -102,9 +102,10 @@ def _run(cmd: list[object], env: dict[str, str], timeout: float,
     )
 
 
-def _cluster(action: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+def _cluster(action: str) -> subprocess.CompletedProcess[str]:
+    # up may install packages first: apt-get update and install take a minute or more
     return subprocess.run(
-        ["bash", str(CLUSTER), action], env=env, text=True, timeout=900,
+        ["bash", str(CLUSTER), action], text=True, timeout=900,
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, check=False,
     )
 
@@ -239,7 +240,7 @@ def test_slurm_run_equals_local_run(slurm_cluster: Cluster, tmp_path: Path) -> N
 
     proc, slurm_seconds = _snakemake(WORKFLOW, "slurm", on_slurm, slurm_cluster.env,
                                      SLURM_TEST_OPTIONS)
-    assert proc.returncode == 0, _failure("the SLURM run", proc, on_slurm) + _cluster_logs()
+    assert proc.returncode == 0, _failure("the SLURM run", proc, on_slurm) + "\n" + _cluster_logs()
     submitted = proc.stdout.count("has been submitted with SLURM jobid")
     assert submitted > 0, f"the SLURM run submitted no jobs:\n{proc.stdout[-8000:]}"
 
