@@ -517,6 +517,25 @@ def cost_share(steps: Any, work: Any, step: float) -> float:
     return float(np.interp(step, steps, work) / total) if total > 0 else float("nan")
 
 
+def bed_speed(dump: str | Path) -> float:
+    """Median in-plane speed (m/s) of the lower half of the particles in one dump frame.
+
+    A deposited bed is at rest (well below the analysis' flowing threshold
+    ``0.1 sqrt(g d_s)``); a bed that keeps moving has no deposit to measure.
+    """
+    import numpy as np
+
+    from granmix.dumps import read_frames
+
+    for frame in read_frames([dump]):
+        z = frame["z"]
+        if z.size == 0:
+            return float("nan")
+        low = z <= np.median(z)
+        return float(np.median(np.hypot(frame["vx"], frame["vz"])[low]))
+    return float("nan")  # pragma: no cover - read_frames yields at least one frame or raises
+
+
 def _row_from_metrics(m: Mapping[str, Any]) -> dict[str, Any]:
     sel = m.get("selection", {})
     return {"xbar_l": m["xbar_l"], "offset": m["offset"], "uncertainty": m["xbar_l_se"],
@@ -585,7 +604,7 @@ def measure_run(study: Study, run: str, *, root: str | Path = "results", blocks:
             "ranks": int(info["ranks"]), "finished": finished}
     whole = {**base, "duration_s": float(info["simulated_time_s"]), "wall_s": wall, "cpu_s": cpu,
              "particles": int(info["particles"]), "particle_steps": float(work[-1]),
-             **_row_from_metrics(full.metrics)}
+             "bed_speed_m_s": bed_speed(files_all[-1]), **_row_from_metrics(full.metrics)}
     rows = []
     if "duration" in spec.axes and spec.point in study.duration_points:
         files = files_all
@@ -698,16 +717,30 @@ def axis_table(df: "pd.DataFrame", *, band: float = 0.015, sigmas: float = 2.0) 
 
     The reference of each point is its row with the largest ``rank`` (the most
     expensive setting: longest duration, finest step, largest heap). Rows are returned
-    sorted by point and rank.
+    sorted by point and rank. ``deviation_se`` is the standard error of the deviation
+    (the row's and the reference's uncertainties in quadrature) and ``consistent`` says
+    the deviation lies within ``sigmas`` of it.
     """
+    import numpy as np
+
     df = df.sort_values(["point", "rank"]).reset_index(drop=True).copy()
     ref = {}
     for point, g in df.groupby("point"):
         good = g[g["offset"].notna()]
         ref[point] = float(good.loc[good["rank"].idxmax(), "offset"]) if len(good) else float("nan")
+    ref_se = {}
+    for point, g in df.groupby("point"):
+        good = g[g["offset"].notna()]
+        ref_se[point] = float(good.loc[good["rank"].idxmax(), "uncertainty"]) if len(good) else float("nan")
     df["reference_offset"] = [ref[p] for p in df["point"]]
     df["deviation"] = df["offset"].astype(float) - df["reference_offset"]
     df["resolves"] = [resolves(d, u, band, sigmas) for d, u in zip(df["deviation"], df["uncertainty"].astype(float))]
+    # The shift against the reference and its standard error (the two in quadrature,
+    # none for the reference itself): "consistent" when the shift is within sigmas of it.
+    is_ref = df["deviation"] == 0
+    se = df["uncertainty"].astype(float)
+    df["deviation_se"] = np.where(is_ref, 0.0, np.hypot(se, [ref_se[p] for p in df["point"]]))
+    df["consistent"] = (df["deviation"].abs() <= sigmas * df["deviation_se"]) | is_ref
     return df
 
 
@@ -742,6 +775,26 @@ def choose_defaults(table: "pd.DataFrame", study: Study) -> dict[str, Any]:
             worst = [f"{r.point}: |dev| {abs(r.deviation) if r.deviation == r.deviation else float('nan'):.4f} "
                      f"+ {study.sigmas:g} x se {r.uncertainty if r.uncertainty == r.uncertainty else float('nan'):.4f}"
                      for r in bad.itertuples()]
+        if chosen is None and axis != "duration":
+            # Nothing resolves the band: the cheapest setting whose shift from the
+            # reference is within the noise, with the bound on that shift.
+            for s in settings:
+                g = sub[sub["setting"] == s]
+                if set(g["point"]) == set(sub["point"]) and bool(g["consistent"].all()) and g["offset"].notna().all():
+                    bound = float((g["deviation"].abs() + study.sigmas * g["deviation_se"]).max())
+                    entry = {"setting": _plain(s), "resolved": False, "provisional": True, "points": sorted(g["point"]),
+                             "wall_s": float(g["wall_s"].max()), "cpu_s": _max_or_none(g["cpu_s"]),
+                             "shift_bound": bound,
+                             "reason": (f"no setting resolves ±{study.band:g}; the cheapest whose offset agrees with "
+                                        f"the reference within {study.sigmas:g} standard errors of the difference "
+                                        f"(shift bounded by {bound:.3f})")}
+                    if axis == "timestep":
+                        entry["validation_limit"] = MIN_STEPS_PER_COLLISION
+                        entry["default"] = max(int(s), MIN_STEPS_PER_COLLISION)
+                    out[axis] = entry
+                    break
+            if axis in out:
+                continue
         if chosen is None:
             out[axis] = {"setting": None, "resolved": False,
                          "reason": f"no setting resolves ±{study.band:g} for every point; at the most expensive "
@@ -898,14 +951,15 @@ def read_records(study: Study, root: str | Path = "results") -> dict[str, dict[s
 
 
 TABLE_COLUMNS = ("axis", "point", "setting", "R_d", "R_rho", "c_l", "N", "heap", "width_m", "duration_s",
-                 "t_start_s", "steady", "xbar_l", "offset", "uncertainty", "class", "deviation", "resolves",
-                 "wall_s", "cpu_s", "ranks", "particles", "particle_steps", "study_only", "run")
+                 "t_start_s", "steady", "xbar_l", "offset", "uncertainty", "class", "deviation", "deviation_se",
+                 "resolves", "consistent", "wall_s", "cpu_s", "ranks", "particles", "deposited_particles", "bed_speed_m_s",
+                 "particle_steps", "study_only", "run")
 
 
 def markdown_table(table: "pd.DataFrame") -> str:
     """The cost-accuracy table as Markdown (the text the report prints)."""
     head = ("| axis | point | setting | offset | uncertainty | deviation | resolves | wall s | CPU s | cores |"
-            " particles |\n|---|---|---|---|---|---|---|---|---|---|---|")
+            " particles | deposited |\n|---|---|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in table.itertuples():
         def f(v: Any, fmt: str) -> str:
@@ -916,7 +970,8 @@ def markdown_table(table: "pd.DataFrame") -> str:
             setting += " (study only)"
         lines.append(f"| {r.axis} | {r.point} | {setting} | {f(r.offset, '+.4f')} | {f(r.uncertainty, '.4f')} | "
                      f"{f(r.deviation, '+.4f')} | {'yes' if r.resolves else 'no'} | {f(r.wall_s, '.0f')} | "
-                     f"{f(r.cpu_s, '.0f')} | {r.ranks} | {f(r.particles, '.0f')} |")
+                     f"{f(r.cpu_s, '.0f')} | {r.ranks} | {f(r.particles, '.0f')} | "
+                     f"{f(getattr(r, 'deposited_particles', None), '.0f')} |")
     return "\n".join(lines)
 
 
@@ -957,9 +1012,18 @@ def report(study: Study, *, root: str | Path = "results", outdir: str | Path | N
     defaults = choose_defaults(table, study)
     bias = scaling_bias(table, study)
     needed = duration_needed(table, study)
+    moving = []
+    for r in study.runs:
+        whole = records.get(r.id, {}).get("run", {})
+        speed = whole.get("bed_speed_m_s")
+        limit = 0.1 * math.sqrt(9.81 * float(r.scene["species"]["d_s"]))
+        if speed is not None and speed == speed and speed > limit:
+            moving.append({"run": r.id, "bed_speed_m_s": speed, "threshold_m_s": limit,
+                           "deposited_particles": whole.get("deposited_particles"),
+                           "particles": whole.get("particles")})
     missing = [r.id for r in study.runs if r.id not in records]
     summary = {"study": study.name, "band": study.band, "sigmas": study.sigmas, "defaults": defaults,
-               "scaling_bias": bias, "duration_needed": needed, "runs_measured": sorted(records), "runs_missing": missing,
+               "scaling_bias": bias, "duration_needed": needed, "beds_not_at_rest": moving, "runs_measured": sorted(records), "runs_missing": missing,
                "figures": figures}
     (out / "defaults.json").write_text(json.dumps(summary, indent=1, default=_json_default) + "\n")
     text = markdown_table(table)

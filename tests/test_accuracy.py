@@ -198,7 +198,8 @@ def test_choose_defaults_says_when_nothing_resolves():
         for row in r["duration"]:
             row["uncertainty"] = 0.02
     d = acc.choose_defaults(acc.collect(s, rec), s)
-    assert d["timestep"]["setting"] is None and "no setting resolves" in d["timestep"]["reason"]
+    assert d["duration"]["setting"] is None and "no setting resolves" in d["duration"]["reason"]
+    assert d["timestep"]["provisional"] and not d["timestep"]["resolved"]
 
 
 def test_missing_records_are_left_out():
@@ -290,3 +291,19 @@ def test_duration_needed_extrapolates_the_uncertainty():
     assert need["mixed"]["duration_needed_s"] == pytest.approx(0.3 + (2 * 0.01 / 0.015) ** 2)
     ratio = (need["mixed"]["duration_needed_s"] / 1.5) ** 2
     assert need["mixed"]["cpu_needed_s"] == pytest.approx(100.0 * ratio)
+
+
+def test_provisional_setting_when_noise_hides_the_band():
+    s = study()
+    rec = _synthetic_records(s)
+    for r in s.runs:  # every time step agrees within the noise, but the noise is too large to resolve the band
+        if r.point == "mixed" and r.heap == "small":
+            rec[r.id]["run"].update(offset=0.004 * (r.steps_per_collision == 10), uncertainty=0.01)
+    table = acc.collect(s, rec)
+    ts = table[table["axis"] == "timestep"].set_index("setting")
+    assert not ts["resolves"].any() and ts["consistent"].all()
+    assert ts.loc[10, "deviation_se"] == pytest.approx(np.hypot(0.01, 0.01))
+    d = acc.choose_defaults(table, s)["timestep"]
+    assert d["setting"] == 10 and d["provisional"] and not d["resolved"]
+    assert d["default"] == MIN_STEPS_PER_COLLISION
+    assert d["shift_bound"] == pytest.approx(0.004 + 2 * np.hypot(0.01, 0.01))

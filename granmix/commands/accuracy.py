@@ -116,7 +116,9 @@ def _print_defaults(summary: dict[str, Any]) -> None:
         extra = ""
         if axis == "timestep":
             extra = f" (validation limit N >= {d['validation_limit']}: default N = {d['default']})"
-        print(f"  {axis}: {d['setting']}{extra}; wall {d['wall_s']:.0f} s per run")
+        cpu = f", CPU {d['cpu_s']:.0f} s" if d.get("cpu_s") is not None else ""
+        note = f" -- provisional: {d['reason']}" if d.get("provisional") else ""
+        print(f"  {axis}: {d['setting']}{extra}; wall {d['wall_s']:.0f} s{cpu} per run{note}")
     for b in summary["scaling_bias"]:
         print(f"Scaling bias at {b['point']}: offset({b['small']}) - offset({b['large']}) = "
               f"{b['bias']:+.4f} +- {b['bias_se']:.4f} ({b['offset_small']:+.4f} vs {b['offset_large']:+.4f}; "
@@ -125,5 +127,9 @@ def _print_defaults(summary: dict[str, Any]) -> None:
         cpu = f", about {n['cpu_needed_s']:.0f} CPU s per run" if n["cpu_needed_s"] is not None else ""
         print(f"Duration for {k:g} se <= {band:g} at {n['point']}: about {n['duration_needed_s']:.1f} s "
               f"(se = {n['a']:.4f} / sqrt(T - {n['t_start_s']:g} s){cpu})")
+    for b in summary.get("beds_not_at_rest", []):
+        print(f"Bed not at rest in {b['run']}: the lower half of the heap moves at {b['bed_speed_m_s']:.3g} m/s "
+              f"(median; flowing threshold {b['threshold_m_s']:.3g} m/s), {b['deposited_particles']} of "
+              f"{b['particles']} particles deposited")
     if summary["runs_missing"]:
         print(f"Runs not measured: {', '.join(summary['runs_missing'])}")
