@@ -958,8 +958,8 @@ TABLE_COLUMNS = ("axis", "point", "setting", "R_d", "R_rho", "c_l", "N", "heap",
 
 def markdown_table(table: "pd.DataFrame") -> str:
     """The cost-accuracy table as Markdown (the text the report prints)."""
-    head = ("| axis | point | setting | offset | uncertainty | deviation | resolves | wall s | CPU s | cores |"
-            " particles | deposited |\n|---|---|---|---|---|---|---|---|---|---|---|---|")
+    head = ("| axis | point | setting | deposit from | offset | uncertainty | deviation | resolves | wall s | CPU s |"
+            " cores | particles | deposited |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in table.itertuples():
         def f(v: Any, fmt: str) -> str:
@@ -968,7 +968,9 @@ def markdown_table(table: "pd.DataFrame") -> str:
                                                                   else str(r.setting))
         if r.axis == "timestep" and bool(r.study_only):
             setting += " (study only)"
-        lines.append(f"| {r.axis} | {r.point} | {setting} | {f(r.offset, '+.4f')} | {f(r.uncertainty, '.4f')} | "
+        start = f(getattr(r, "t_start_s", None), "g")
+        start = f"{start} s" + ("" if bool(getattr(r, "steady", True)) else " (no steady window)")
+        lines.append(f"| {r.axis} | {r.point} | {setting} | {start} | {f(r.offset, '+.4f')} | {f(r.uncertainty, '.4f')} | "
                      f"{f(r.deviation, '+.4f')} | {'yes' if r.resolves else 'no'} | {f(r.wall_s, '.0f')} | "
                      f"{f(r.cpu_s, '.0f')} | {r.ranks} | {f(r.particles, '.0f')} | "
                      f"{f(getattr(r, 'deposited_particles', None), '.0f')} |")

@@ -230,7 +230,7 @@ def test_report_writes_table_figures_and_defaults(tmp_path):
     saved = json.loads((out / "defaults.json").read_text())
     assert saved["defaults"]["timestep"]["setting"] == 20
     assert saved["runs_missing"] == []
-    assert "| timestep | mixed | N = 10 (study only) |" in summary["markdown"]
+    assert "| timestep | mixed | N = 10 (study only) | 0.3 s |" in summary["markdown"]
 
 
 def test_report_without_records_fails(tmp_path):
