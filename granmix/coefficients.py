@@ -250,7 +250,7 @@ class CoefficientSet:
             "engine": "none",
             "scene": "none",
         }
-        return cls.polynomial([[C_1]], [[C_2]], prov, Validity((1.0, np.inf), (0.0, np.inf), (0.0, 1.0)), name="constant")
+        return cls.polynomial([[C_1]], [[C_2]], prov, Validity((1.0, np.inf), (float(np.finfo(float).tiny), np.inf), (0.0, 1.0)), name="constant")
 
     # ------------------------------------------------------------------ evaluation
 

@@ -22,39 +22,46 @@ and the diffusion number ``Dn = A L d_s^2 / delta^3``.
 
 Numerical scheme
 ----------------
-``X`` is a time-like marching coordinate (``u > 0`` for ``X < 1``).  The layer
-is cut into ``nz`` finite volumes in ``Z`` and marched in ``nx`` implicit-Euler
-steps in ``X``; each step solves, for every cell ``j``,
+``X`` is a time-like marching coordinate (``u > 0`` for ``X < 1``).  The layer is cut
+into ``nz`` finite volumes in ``Z``; the semi-discrete equations are
 
-    (1 - X_b) m_j c_j - (1 - X_a) m_j c_j^old + dX (A_{j+1} - A_j)
-        + sigma (Q_{j+1} - Q_j) = 0
+    d/dX[(1 - X) m_j c_j] = -(F_{j+1} - F_j)
 
-where ``m_j`` is the exact integral of ``1 + Z`` over the cell (so that the
-discrete flow is exactly divergence free), ``A`` is the upwind normal advective
-flux (``W <= 0``, taken from the cell above; at the bed it is the deposition flux
-``W(-1) c_0 = -c_0 / 2``), ``Q`` the segregation-diffusion flux, zero at the free
-surface and at the bed, and ``sigma`` the exact integral of ``1 - X`` over the
-step.  The segregation flux uses the Engquist-Osher flux of the cubic ``S``
-(monotone and with a continuous derivative) and the diffusion flux is the
-difference of the Kirchhoff potential ``Phi(c) = int_0^c G``.  Each step is a
-tridiagonal nonlinear system solved by Newton's method, all batch points at once.
+where ``m_j`` is the exact integral of ``1 + Z`` over cell ``j`` (so the discrete flow
+is exactly divergence free) and ``F`` the total normal flux through a face: zero at
+the free surface, the deposition flux ``W(-1) c_0 = -c_0 / 2`` at the bed (the bed
+carries no segregation or diffusion flux), and at interior faces the central flux of
+``W c + (1 - X) Lam S(c)`` minus the diffusion flux (a difference of the Kirchhoff
+potential ``Phi(c) = int_0^c G``), plus just enough numerical viscosity,
+``nu(c) = max(|H'(c)| - 2 (1 - X) Dn G(c) / h, 0)`` integrated exactly between the
+two cell values (``H = W c + (1 - X) Lam S``), to make the flux monotone.  Where
+diffusion resolves the cell (cell Peclet number below 2) the flux is the central,
+second-order one; across sharp fronts it becomes the Engquist-Osher upwind flux.
+
+The march uses ``nx`` uniform steps of the L-stable, second-order TR-BDF2 method
+(trapezoidal stage to ``X + (2 - sqrt 2) dX``, then BDF2).  A step is accepted only if
+every stage converges and stays in ``[0, 1]``; otherwise it is halved (up to
+:data:`_MAX_SPLITS` times) and, as a last resort, taken with implicit Euler.  This
+happens at the feed discontinuity and in the draining end ``x -> L``.  Each stage is a
+tridiagonal nonlinear system solved by Newton's method for all batch points at once.
 
 Why it is bounded and conservative
 ----------------------------------
-Every face flux is non-decreasing in the concentration on its upwind (lower) side
-and non-increasing on its downwind side, so the Jacobian of each step is an
-M-matrix and the step map is order preserving.  ``c = 0`` and ``c = 1`` are exact
-discrete solutions (``S(0) = S(1) = 0`` and the discrete flow is divergence
-free), so a state in ``[0, 1]`` stays in ``[0, 1]`` for any step size.  The
-solver never clips: the reported ``c_min`` and ``c_max`` are those of the
-converged iterates, and a violation beyond round-off raises
+Every face flux is non-decreasing in the concentration below the face and
+non-increasing in the one above, so the Jacobian of an implicit-Euler step is an
+M-matrix and the step map is order preserving; ``c = 0`` and ``c = 1`` are exact
+discrete solutions (``S(0) = S(1) = 0``, discrete divergence-free flow), so an
+implicit-Euler step keeps ``[0, 1]`` for any step size.  TR-BDF2 steps carry no such
+guarantee and are therefore checked, and replaced when they leave ``[0, 1]``.  No
+value is ever clipped: the reported ``c_min`` and ``c_max`` are the converged values,
+and a violation beyond :data:`BOUND_TOLERANCE` raises
 :class:`~granmix.errors.ModelError`.  Summing the cell equations telescopes the
-interior fluxes, so the layer content decreases exactly by what is deposited;
-the last step ends at ``X = 1`` where the streamwise flux vanishes, so everything
-fed is deposited and ``sum(dX c_dep) = c_feed`` up to the Newton tolerance.  The
-singular end ``x -> L`` needs no special treatment: the storage coefficient
-``(1 - X_b)`` vanishes in the last step, whose equations are still an M-matrix
-system (the bed outflow makes it non-singular).
+interior fluxes, so the layer content falls exactly by what goes through the bed;
+the deposit of a TR-BDF2 step is the same positive combination of bed fluxes that
+its stages use, so ``sum(dX c_dep) = c_feed`` to the Newton tolerance.  The singular
+end ``x -> L`` needs no special treatment: the storage coefficient ``1 - X`` vanishes
+in the last step, whose equations remain a non-singular M-matrix system (the bed
+outflow), and everything left in the layer is deposited.
 """
 
 from __future__ import annotations
@@ -74,15 +81,26 @@ A_DIFFUSION = 0.042
 #: Number of streamwise bins of the DEM-comparable deposit profile (physics brief §5).
 N_BINS = 20
 #: Default number of implicit steps in ``x`` (from the convergence study, docs/continuum.md).
-DEFAULT_NX = 160
+DEFAULT_NX = 40
 #: Default number of finite volumes across the flowing layer.
-DEFAULT_NZ = 40
+DEFAULT_NZ = 80
 #: Largest out-of-range excursion of a converged concentration that is accepted as round-off.
 BOUND_TOLERANCE = 1e-9
 
 _NEWTON_TOL = 1e-12
+# TR-BDF2 constants (gamma = 2 - sqrt 2): BDF2 stage y1 = A yg + B y0 + C dX f1, and the
+# weights of the bed concentrations in the deposit of a step (positive, summing to 1).
+_GAMMA = 2.0 - np.sqrt(2.0)
+_BDF_A = 1.0 / (_GAMMA * (2.0 - _GAMMA))
+_BDF_B = -((1.0 - _GAMMA) ** 2) / (_GAMMA * (2.0 - _GAMMA))
+_BDF_C = (1.0 - _GAMMA) / (2.0 - _GAMMA)
+_DEP_0 = 0.5 / (2.0 - _GAMMA)
+_DEP_1 = _BDF_C
 _NEWTON_MAXIT = 30
+_NEWTON_MAXIT_2ND = 8
 _MAX_HALVINGS = 12
+#: Halvings of a second-order step before an implicit-Euler step is used instead.
+_MAX_SPLITS = 4
 
 
 @dataclass(frozen=True)
@@ -229,7 +247,7 @@ def _kirchhoff(c: np.ndarray, k: np.ndarray) -> np.ndarray:
 def x_grid(nx: int) -> np.ndarray:
     """Dimensionless step edges ``X_i`` in ``[0, 1]`` used by the marching solver.
 
-    The steps are uniform in ``X``.
+    The steps are uniform in ``X`` (graded grids were tried and were less accurate).
 
     Parameters
     ----------
@@ -256,6 +274,7 @@ def solve_dimensionless(
     c_feed: np.ndarray | float,
     nx: int = DEFAULT_NX,
     nz: int = DEFAULT_NZ,
+    second_order: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
     """March the scaled heap equations for a batch of points.
 
@@ -272,7 +291,9 @@ def solve_dimensionless(
     c_feed : float or (B,) array_like
         Feed volume concentration of large particles, in ``[0, 1]``.
     nx, nz : int
-        Implicit steps in ``X`` and finite volumes in ``Z``.
+        Steps in ``X`` and finite volumes in ``Z``.
+    second_order : bool
+        Use TR-BDF2 steps (default); ``False`` marches with implicit Euler only.
 
     Returns
     -------
@@ -303,44 +324,27 @@ def solve_dimensionless(
     Zf = -1.0 + h * np.arange(N + 1)
     Wf = Zf + 0.5 * Zf * Zf
     Wf[0], Wf[-1] = -0.5, 0.0
-    m = np.diff(Wf)  # exact integral of (1 + Z) over each cell
-    Wdown = Wf[:-1]  # W at the lower face of each cell (<= 0), shape (N,)
-    Wup = Wf[1:]  # W at the upper face of each cell
-
-    X = x_grid(int(nx))
-    c = np.repeat(cf[:, None], N, axis=1).astype(float)
-    c_dep = np.empty((B, X.size - 1))
-    c_min = c.min(axis=1)
-    c_max = c.max(axis=1)
-    iterations = 0
-
-    # Per-face pieces of the combined normal flux (advection + segregation) of one
-    # step: H(c) = dX W_f c + sigma Lam S(c); H'(c) = e0 + e1 c + e2 c^2.
-    Wint = Wf[1:-1]  # interior faces 1..N-1
+    m = np.diff(Wf)  # exact integral of (1 + Z) over each cell: the discrete flow is divergence free
+    Wint = Wf[1:-1]  # W at the interior faces 1..N-1 (all < 0)
     C1f, C2f = seg.C1, seg.C2
 
-    def residual_and_jacobian(
-        cn: np.ndarray, cold: np.ndarray, Xa: float, Xb: float
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        dX = Xb - Xa
-        sigma = dX * (1.0 - 0.5 * (Xa + Xb))
+    def rate(cn: np.ndarray, Xs: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Net outward normal flux ``r_j`` of every cell (``d/dX[(1-X) m c] = -r``) and its tridiagonal Jacobian."""
+        s_ = 1.0 - Xs
         lo_c = cn[:, :-1]  # cell below each interior face
         up_c = cn[:, 1:]  # cell above each interior face
         Sc = seg.S(cn)
         dSc = seg.dS(cn)
         phi = _kirchhoff(cn, kk)
         G = (1.0 + kk * cn) ** 2
-        # central part of the flux
-        F = (
-            0.5 * dX * Wint * (lo_c + up_c)
-            + 0.5 * sigma * lam * (Sc[:, :-1] + Sc[:, 1:])
-            - sigma * dn * (phi[:, 1:] - phi[:, :-1]) / h
-        )
-        # monotonicity-restoring viscosity nu(c) = max(|H'| - 2 sigma Dn G / h, 0)
-        e0 = dX * Wint + sigma * lam * C1f
-        e1 = sigma * lam * 2.0 * (C2f - C1f) + np.zeros_like(Wint)
-        e2 = -3.0 * sigma * lam * C2f + np.zeros_like(Wint)
-        g0 = 2.0 * sigma * dn / h
+        # central flux: normal advection + segregation - diffusion (Kirchhoff potential)
+        F = 0.5 * Wint * (lo_c + up_c) + s_ * (0.5 * lam * (Sc[:, :-1] + Sc[:, 1:]) - dn * (phi[:, 1:] - phi[:, :-1]) / h)
+        # monotonicity-restoring viscosity nu(c) = max(|H'(c)| - 2 s Dn G(c) / h, 0),
+        # H(c) = W c + s Lam S(c); H' = e0 + e1 c + e2 c^2, 2 s Dn G / h = g0 + g1 c + g2 c^2
+        e0 = Wint + s_ * lam * C1f
+        e1 = np.broadcast_to(s_ * lam * 2.0 * (C2f - C1f), e0.shape)
+        e2 = np.broadcast_to(-3.0 * s_ * lam * C2f, e0.shape)
+        g0 = 2.0 * s_ * dn / h
         g1 = 2.0 * g0 * kk
         g2 = g0 * kk * kk
         visc = _positive_part_integral(e2 - g2, e1 - g1, e0 - g0, lo_c, up_c) + _positive_part_integral(
@@ -349,53 +353,65 @@ def solve_dimensionless(
         F = F - 0.5 * visc
         Ffull = np.zeros((B, N + 1))
         Ffull[:, 1:-1] = F
-        Ffull[:, 0] = dX * Wf[0] * cn[:, 0]  # deposition through the bed
-        R = (1.0 - Xb) * m * cn - (1.0 - Xa) * m * cold + np.diff(Ffull, axis=1)
+        Ffull[:, 0] = Wf[0] * cn[:, 0]  # deposition through the bed, with the bottom-cell concentration
+        r = np.diff(Ffull, axis=1)
 
         def nu(c: np.ndarray) -> np.ndarray:
-            hp = e0 + c * (e1 + c * e2)
-            gg = g0 + c * (g1 + c * g2)
-            return np.maximum(np.abs(hp) - gg, 0.0)
+            return np.maximum(np.abs(e0 + c * (e1 + c * e2)) - (g0 + c * (g1 + c * g2)), 0.0)
 
-        dF_lo = 0.5 * dX * Wint + 0.5 * sigma * lam * dSc[:, :-1] + sigma * dn * G[:, :-1] / h + 0.5 * nu(lo_c)
-        dF_up = 0.5 * dX * Wint + 0.5 * sigma * lam * dSc[:, 1:] - sigma * dn * G[:, 1:] / h - 0.5 * nu(up_c)
-        diag = (1.0 - Xb) * m + np.zeros_like(cn)
-        diag[:, 0] -= dX * Wf[0]
-        diag[:, :-1] += dF_lo  # face above cell j, cell j is below it
-        diag[:, 1:] -= dF_up  # face below cell j, cell j is above it
-        sup = np.zeros_like(cn)  # dR_j / dc_{j+1}
+        # dF/d(lower cell) >= 0 and dF/d(upper cell) <= 0: the flux is monotone
+        dF_lo = 0.5 * Wint + s_ * (0.5 * lam * dSc[:, :-1] + dn * G[:, :-1] / h) + 0.5 * nu(lo_c)
+        dF_up = 0.5 * Wint + s_ * (0.5 * lam * dSc[:, 1:] - dn * G[:, 1:] / h) - 0.5 * nu(up_c)
+        diag = np.zeros_like(cn)
+        diag[:, 0] -= Wf[0]
+        diag[:, :-1] += dF_lo
+        diag[:, 1:] -= dF_up
+        sup = np.zeros_like(cn)  # dr_j / dc_{j+1}
         sup[:, :-1] = dF_up
-        sub = np.zeros_like(cn)  # dR_j / dc_{j-1}
+        sub = np.zeros_like(cn)  # dr_j / dc_{j-1}
         sub[:, 1:] = -dF_lo
-        return R, sub, diag, sup
+        return r, sub, diag, sup
 
-    def newton(cold: np.ndarray, Xa: float, Xb: float) -> tuple[np.ndarray, int] | None:
-        cn = cold.copy()
-        for it in range(1, _NEWTON_MAXIT + 1):
+    def stage(
+        guess: np.ndarray, rhs: np.ndarray, Xs: float, theta: float, project: bool, maxit: int
+    ) -> tuple[np.ndarray, int] | None:
+        """Solve ``(1 - Xs) m c + theta r(c, Xs) = rhs`` by Newton's method (None on failure)."""
+        nonlocal failed_iterations
+        cn = guess.copy()
+        for it in range(1, maxit + 1):
             with np.errstate(all="ignore"):
-                R, sub, diag, sup = residual_and_jacobian(cn, cold, Xa, Xb)
-            ab = np.zeros((3, B * N))
-            ab[0, 1:] = sup.reshape(-1)[:-1]
-            ab[1] = diag.reshape(-1)
-            ab[2, :-1] = sub.reshape(-1)[1:]
-            delta_c = solve_banded((1, 1), ab, -R.reshape(-1), check_finite=False).reshape(B, N)
-            if not np.all(np.isfinite(delta_c)):
+                r, sub, diag, sup = rate(cn, Xs)
+            R = (1.0 - Xs) * m * cn + theta * r - rhs
+            ab = np.empty((3, B * N))
+            ab[0, 0] = 0.0
+            ab[0, 1:] = theta * sup.reshape(-1)[:-1]
+            ab[1] = ((1.0 - Xs) * m + theta * diag).reshape(-1)
+            ab[2, -1] = 0.0
+            ab[2, :-1] = theta * sub.reshape(-1)[1:]
+            try:
+                delta_c = solve_banded((1, 1), ab, -R.reshape(-1), check_finite=False).reshape(B, N)
+            except (np.linalg.LinAlgError, ValueError):
+                failed_iterations += it
                 return None
-            cn = cn + delta_c
+            if not np.all(np.isfinite(delta_c)):
+                failed_iterations += it
+                return None
+            trial = cn + delta_c
             if np.max(np.abs(delta_c)) < _NEWTON_TOL:
-                return cn, it
+                return trial, it  # the converged iterate is returned as is, never clipped
+            # Safeguard of the iteration only: the exact solution of an implicit-Euler
+            # stage lies in [0, 1] (order-preserving scheme), so intermediate iterates
+            # are projected onto it; convergence is judged on the unprojected update.
+            cn = np.clip(trial, 0.0, 1.0) if project else trial
+        failed_iterations += maxit
         return None
 
-    def advance(
-        cold: np.ndarray, Xa: float, Xb: float, depth: int
-    ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]:
-        """Advance from Xa to Xb; on Newton failure split the step in two.
+    def in_bounds(c_: np.ndarray) -> bool:
+        return bool(np.all(c_ >= -BOUND_TOLERANCE * 1e-3) and np.all(c_ <= 1.0 + BOUND_TOLERANCE * 1e-3))
 
-        Returns the new state, the iterations, the extremes and the deposited
-        amount ``int c(X, -1) dX`` over the step (summed over sub-steps, so that
-        the mass balance stays exact when a step is split).
-        """
-        out = newton(cold, Xa, Xb)
+    def euler(cold: np.ndarray, Xa: float, Xb: float, depth: int) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]:
+        """Implicit Euler from Xa to Xb (split in halves when Newton fails)."""
+        out = stage(cold, (1.0 - Xa) * m * cold, Xb, Xb - Xa, True, _NEWTON_MAXIT)
         if out is not None:
             cn, its = out
             return cn, its, cn.min(axis=1), cn.max(axis=1), (Xb - Xa) * cn[:, 0]
@@ -404,6 +420,50 @@ def solve_dimensionless(
                 f"continuum: Newton's method did not converge on the step x/L = {Xa:.6g}..{Xb:.6g} "
                 f"even after {_MAX_HALVINGS} halvings; refine the grid (nx, nz)"
             )
+        Xm = 0.5 * (Xa + Xb)
+        c1, i1, lo1, hi1, d1 = euler(cold, Xa, Xm, depth + 1)
+        c2, i2, lo2, hi2, d2 = euler(c1, Xm, Xb, depth + 1)
+        return c2, i1 + i2, np.minimum(lo1, lo2), np.maximum(hi1, hi2), d1 + d2
+
+    def trbdf2(cold: np.ndarray, Xa: float, Xb: float) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray] | None:
+        """One TR-BDF2 step; None when a stage fails or leaves [0, 1] (the caller then uses implicit Euler)."""
+        dX = Xb - Xa
+        Xg = Xa + _GAMMA * dX
+        with np.errstate(all="ignore"):
+            r0 = rate(cold, Xa)[0]
+        y0 = (1.0 - Xa) * m * cold
+        out1 = stage(cold, y0 - 0.5 * _GAMMA * dX * r0, Xg, 0.5 * _GAMMA * dX, False, _NEWTON_MAXIT_2ND)
+        if out1 is None or not in_bounds(out1[0]):
+            return None
+        cg, i1 = out1
+        yg = (1.0 - Xg) * m * cg
+        out2 = stage(cg, _BDF_A * yg + _BDF_B * y0, Xb, _BDF_C * dX, False, _NEWTON_MAXIT_2ND)
+        if out2 is None or not in_bounds(out2[0]):
+            return None
+        cn, i2 = out2
+        # deposited amount, from the same combination of bed fluxes as the stages (exact balance)
+        deposited = dX * (_DEP_0 * (cold[:, 0] + cg[:, 0]) + _DEP_1 * cn[:, 0])
+        return cn, i1 + i2, np.minimum(cg.min(axis=1), cn.min(axis=1)), np.maximum(cg.max(axis=1), cn.max(axis=1)), deposited
+
+    X = x_grid(int(nx))
+    c = np.repeat(cf[:, None], N, axis=1).astype(float)
+    c_dep = np.empty((B, X.size - 1))
+    c_min = c.min(axis=1)
+    c_max = c.max(axis=1)
+    iterations = 0
+    fallbacks = 0
+    failed_iterations = 0
+    def advance(cold: np.ndarray, Xa: float, Xb: float, depth: int) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]:
+        """Second-order step; where it would leave [0, 1] (the feed discontinuity at X = 0,
+        the draining end X -> 1) the step is halved, and after _MAX_SPLITS halvings an
+        implicit-Euler step, which is order preserving for any step size, is taken."""
+        nonlocal fallbacks
+        step = trbdf2(cold, Xa, Xb) if second_order else None
+        if step is not None:
+            return step
+        if not second_order or depth >= _MAX_SPLITS:
+            fallbacks += int(second_order)
+            return euler(cold, Xa, Xb, 0)
         Xm = 0.5 * (Xa + Xb)
         c1, i1, lo1, hi1, d1 = advance(cold, Xa, Xm, depth + 1)
         c2, i2, lo2, hi2, d2 = advance(c1, Xm, Xb, depth + 1)

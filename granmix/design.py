@@ -190,7 +190,7 @@ def _no_root_reason(g: np.ndarray, quantity: str, rng: tuple[float, float], c: f
     if np.all(g > 0.0):
         return (
             f"C_1 + C_2 c_l > 0 over {quantity} in [{rng[0]:g}, {rng[1]:g}]: at c_l = {c:g} large particles "
-            f"rise for every {quantity} in range (w_l/(gamma_dot d_s) from {g.min():.3g} to {g.max():.3g} before the (1 - c_l) factor)"
+            f"rise for every {quantity} in range (C_1 + C_2 c_l from {g.min():.3g} to {g.max():.3g})"
         )
     if np.all(g < 0.0):
         return (
