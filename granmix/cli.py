@@ -19,6 +19,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "granmix.commands.analyse",
     "granmix.commands.model",
     "granmix.commands.calibrate",
+    "granmix.commands.stability",
     "granmix.commands.workflow",
 )
 
