@@ -71,9 +71,16 @@ install_packages() {
     [[ $(id -u) == 0 ]] || die "installing$missing needs root"
     say "installing Debian packages:$missing"
     apt-get update -qq
-    # policy-rc.d keeps the packages' own services from starting; this cluster runs
-    # its daemons by hand with its own configuration.
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing >/dev/null
+    # The packages would start their own services with the system's configuration;
+    # this cluster runs its daemons by hand with its own. A policy-rc.d answering 101
+    # ("action forbidden") stops invoke-rc.d from starting them, as in containers.
+    local policy=/usr/sbin/policy-rc.d own_policy=0 rc=0
+    if [[ ! -e $policy ]]; then
+      printf '#!/bin/sh\nexit 101\n' >"$policy" && chmod 0755 "$policy" && own_policy=1
+    fi
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing >/dev/null || rc=$?
+    ((own_policy)) && rm -f "$policy"
+    ((rc == 0)) || die "apt-get install$missing failed (exit $rc)"
   fi
   for p in munged slurmctld slurmd sinfo srun sbatch; do
     command -v "$p" >/dev/null || die "$p is missing after installing $PACKAGES"
