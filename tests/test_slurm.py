@@ -198,21 +198,26 @@ def _failure(what: str, proc: subprocess.CompletedProcess[str], workdir: Path) -
     return "\n".join(text)
 
 
+def _defined_rules(snakefile: Path) -> set[str]:
+    """Names of the rules in ``snakefile`` and ``workflow/rules/*.smk`` next to it,
+    including rules defined only for some configurations."""
+    rule = re.compile(r"^\s*(?:local)?rule\s+(\w+)\s*:", re.M)
+    files = [snakefile, *sorted((snakefile.parent / "workflow" / "rules").glob("*.smk"))]
+    return {name for f in files for name in rule.findall(f.read_text())}
+
+
 def test_profiles_name_rules_of_the_workflow() -> None:
     """A `set-resources` entry for a rule that does not exist is silently ignored by
     Snakemake, which would leave the simulations with the local launcher on SLURM."""
-    proc = _run([SNAKEMAKE, "--snakefile", WORKFLOW.snakefile, "--configfile",
-                 WORKFLOW.configfile, "--list-rules"], env=dict(os.environ), timeout=120)
-    assert proc.returncode == 0, proc.stdout
-    rules = set(proc.stdout.split())
+    rules = _defined_rules(REPO / "Snakefile") | _defined_rules(TOY.snakefile)
+    assert {"simulate", "summary"} <= rules, f"rules found: {sorted(rules)}"
     for profile in ("local", "slurm"):
         config = yaml.safe_load((PROFILES / profile / "config.yaml").read_text()) or {}
         for section in ("set-resources", "set-threads"):
             unknown = set(config.get(section) or {}) - rules
             assert not unknown, (
                 f"workflow/profiles/{profile}/config.yaml: {section} names {sorted(unknown)}, "
-                f"which {WORKFLOW.snakefile.relative_to(REPO)} does not define; "
-                f"its rules are {sorted(rules)}")
+                f"which no rule file defines; the rules are {sorted(rules)}")
 
 
 @pytest.mark.slurm

@@ -34,7 +34,7 @@ default-resources:
 # A --set-resources on the command line replaces this whole section: repeat both
 # entries there.
 set-resources:
-  simulate:
+  simulate: &mpi_job
     # On SLURM the ranks are started by `srun` inside the job's allocation
     # (--ntasks = tasks), not by mpiexec. `--mpi=pmix` is needed because Debian's (and
     # most distributions') Open MPI 4 is built against PMIx and not against Slurm's
@@ -52,6 +52,8 @@ set-resources:
     # i.e. tasks x tasks CPUs (on a 2-CPU node a 2-rank job would wait forever for a
     # second node). One CPU per task (rank) is what LIGGGHTS uses.
     cpus_per_task: 1
+  # The accuracy study's runs (workflow/rules/accuracy.smk) launch the same way.
+  accuracy_simulate: *mpi_job
 
 # The plugin follows its jobs with `sacct`, which needs the cluster's accounting
 # database (slurmdbd). On a cluster without one, sacct answers "Slurm accounting
