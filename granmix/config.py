@@ -34,13 +34,38 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 PRESET_DIR = PACKAGE_DIR / "data" / "scenes"
 PRESETS: tuple[str, ...] = ("paper", "demo", "tiny")
 
-#: Smallest allowed N = t_c / dt. Measured in LIGGGHTS (``docs/stability.md``): over a
-#: sweep of contact phases, the worst contact-duration error is 6.0 % at N = 12 and
-#: 4.6 % at N = 15, and the restitution error grows roughly as 3.7 / N.
+#: Smallest N = t_c / dt at which the heaps of the stability battery stay stable
+#: (``docs/stability.md``, ``granmix check-stability``): dt = t_c/10 passes at t_c = 5e-4
+#: and 5e-5 s; dt = t_c/8 exceeds the overlap limit (pair overlaps 14.1 % and wall
+#: overlaps 19.2 % of the smallest diameter, against 10 %) and, at t_c = 5e-5 s, throws
+#: particles at 8.6 times their free-fall speed; from t_c/6 energy is created and
+#: from t_c/5 LIGGGHTS loses particles.
+MIN_STABLE_STEPS_PER_COLLISION = 10
+#: Smallest allowed N = t_c / dt, for accuracy. Measured in LIGGGHTS
+#: (``docs/stability.md``): over a sweep of contact phases, the worst contact-duration
+#: error is 6.0 % at N = 12 and 4.6 % at N = 15.
 MIN_STEPS_PER_COLLISION = 15
+#: Largest overlap scale (:func:`granmix.stability.overlap_scale`: the peak overlap, in
+#: smallest diameters, of a heavy particle landing at 1 m/s on a light one backed by the
+#: heap) accepted without a :class:`~granmix.errors.SoftContactWarning`. Above it the
+#: battery's runs stayed stable (no energy growth, no loss) but overlapped by more than
+#: 10 % of the smallest diameter; the source study used t_c = 0.5 ms throughout, so such
+#: scenes are run with a warning naming the t_c that would cure it, not refused.
+#: The stability battery ran within its 10 % overlap limit: R_rho = 3 at
+#: t_c = 5e-4 s, scale 0.2254, 8.1 %. Every battery scene above it (within
+#: MAX_MASS_RATIO) exceeded the limit, from R_rho = 4 (scale 0.26, 10.3 %) through
+#: R_d = 2 with R_rho = 2 to 4 (15.9 to 18.7 %) to R_d = 3 (23.5 %); halving t_c brought
+#: the extremes back within it.
+MAX_OVERLAP_SCALE = 0.2254
+#: Largest ratio of the heaviest to the lightest particle mass that the stability battery
+#: ran safely: 135 (R_d = 3, R_rho = 5 at t_c = 1e-4 s). At 270 (R_d = 3, R_rho = 10)
+#: light particles were thrown out of the heap at up to 18.6 times their free-fall speed
+#: and LIGGGHTS lost particles, with t_c down to 5e-5 s and N up to 40.
+MAX_MASS_RATIO = 135.0
 #: Smallest gap between the side plates, in largest-particle diameters. Below two the
 #: large particles can no longer pass each other across the gap and the flow is no
-#: longer a quasi-2D granular layer.
+#: longer a quasi-2D granular layer. (The stability battery ran gaps down to
+#: 1.2 largest diameters without an instability; at 1.05 the feed jams.)
 MIN_GAP_IN_LARGE_DIAMETERS = 2.0
 #: Largest solid fraction one insertion event may fill in the feed region: random
 #: placement with an overlap check fails to place all particles well before 0.3.
@@ -48,8 +73,8 @@ MAX_FEED_REGION_FILL = 0.25
 
 # A few fields have physical meanings worth repeating when they are violated.
 _FIELD_HINTS = {
-    "species.R_d": "the larger species is l, so R_d = d_l / d_s >= 1",
-    "species.R_rho": "R_rho = rho_l / rho_s is a ratio of densities",
+    "species.R_d": "the larger species is l, so R_d = d_l / d_s >= 1; the stability battery measured up to 3",
+    "species.R_rho": "R_rho = rho_l / rho_s is a ratio of densities; the stability battery measured 0.1 to 10",
     "feed.c_l": "c_l is a volume fraction",
     "contacts.restitution": "restitution is in (0, 1]",
     "contacts.t_c": "t_c is a collision time in s",
@@ -236,6 +261,14 @@ def check_scene(scene: Mapping[str, Any], *, source: str) -> None:
     d_l = sp["R_d"] * sp["d_s"]
     d_max = max(d_l, sp["d_s"]) * (1.0 + sp["size_spread"])
     n = run["steps_per_collision"]
+    if n < MIN_STABLE_STEPS_PER_COLLISION:
+        raise ConfigError(
+            f"{source}: run.steps_per_collision = {n}: dt = t_c/{n} is unstable: dt = t_c/8 exceeded the overlap "
+            f"limit in the stability battery (docs/stability.md: overlaps of 14.1 % of the smallest diameter "
+            f"between particles and 19.2 % against a wall, 10 % allowed; at t_c = 5e-5 s particles thrown at "
+            f"8.6 times their free-fall speed), and from t_c/5 on LIGGGHTS lost particles; "
+            f"use run.steps_per_collision >= {MIN_STEPS_PER_COLLISION}"
+        )
     if n < MIN_STEPS_PER_COLLISION:
         raise ConfigError(
             f"{source}: run.steps_per_collision = {n}: dt = t_c/{n} is coarser than the safety limit "
@@ -294,3 +327,32 @@ def check_scene(scene: Mapping[str, Any], *, source: str) -> None:
         )
     if not math.isfinite(dt) or dt <= 0:
         raise ConfigError(f"{source}: the time step t_c/N = {dt!r} s is not positive")
+    from granmix.stability import mass_ratio, overlap_scale
+
+    ratio = mass_ratio(scene)
+    if ratio > MAX_MASS_RATIO * (1.0 + 1e-9):
+        raise ConfigError(
+            f"{source}: species.R_d = {sp['R_d']!r} with species.R_rho = {sp['R_rho']!r} makes the heaviest particle "
+            f"{ratio:.4g} times as heavy as the lightest: the stability battery (docs/stability.md) ran mass ratios "
+            f"up to {MAX_MASS_RATIO:g} safely, and at 270 (R_d = 3, R_rho = 10) light particles were thrown out of the "
+            f"heap at up to 18.6 times their free-fall speed even with t_c = 5e-5 s and dt = t_c/40; "
+            f"keep R_rho * R_d^3 (with the size spread) between 1/{MAX_MASS_RATIO:g} and {MAX_MASS_RATIO:g}"
+        )
+    scale = overlap_scale(scene)
+    if scale > MAX_OVERLAP_SCALE * (1.0 + 1e-9):
+        import warnings
+
+        from granmix.errors import SoftContactWarning
+
+        t_c_max = con["t_c"] * MAX_OVERLAP_SCALE / scale
+        warnings.warn(
+            SoftContactWarning(
+                f"{source}: contacts.t_c = {con['t_c']!r} s is soft for particles whose masses differ {ratio:.3g}-fold: "
+                f"a heavy particle landing on a light one meets the light pair's spring and overlaps it deeply "
+                f"(overlap scale {scale:.3g}, above {MAX_OVERLAP_SCALE:.4g}); in the stability battery (docs/stability.md) "
+                f"such scenes ran stably but exceeded the overlap limit of 10 % of the smallest diameter "
+                f"(at t_c = 5e-4 s: R_rho = 4 10.3 %, R_d = 2 with R_rho = 4 18.7 %, R_d = 3 23.5 %); "
+                f"contacts.t_c <= {t_c_max:.3g} s keeps overlaps within it"
+            ),
+            stacklevel=3,
+        )

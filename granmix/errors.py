@@ -39,3 +39,12 @@ class ModelError(GranmixError, ValueError):
 
 class ValidityRangeWarning(UserWarning):
     """A coefficient set was evaluated outside the range it was calibrated on."""
+
+
+class SoftContactWarning(UserWarning):
+    """A scene's contacts are soft enough for deep overlaps (stability battery: warn).
+
+    The run is numerically stable, but heavy particles landing on light ones overlap
+    them by more than the battery's 10 % of the smallest diameter; a shorter ``t_c``
+    cures it.
+    """

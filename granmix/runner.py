@@ -29,7 +29,11 @@ from typing import Any
 
 from granmix.errors import SimulationError
 
-#: Largest accepted shortfall of the inserted mass against feed rate x insertion time.
+#: Largest accepted shortfall of the inserted particles against those the feed requested.
+#: It is counted in particles: LIGGGHTS fixes the number per insertion event and draws
+#: each particle's species at random, so the inserted mass also carries the random
+#: composition (R_d = 2, R_rho = 4, c_l = 0.1 in the stability battery: 0.12 % short in
+#: particles, 4.5 % in mass).
 MAX_INSERTION_SHORTFALL = 0.02
 LOG_TAIL_LINES = 40
 
@@ -290,10 +294,11 @@ def run(
     if not seg.loop or seg.step < derived["steps_total"]:
         raise SimulationError(f"{out}: LIGGGHTS stopped at step {seg.step} of {derived['steps_total']} without an error message", tail)
     expected = expected_inserted_mass(derived, seg.last_insert_step)
-    shortfall = 1.0 - seg.total_mass / expected if expected > 0 else 0.0
+    requested = expected_inserted_particles(derived, seg.last_insert_step)
+    shortfall = 1.0 - seg.total_inserted / requested if requested > 0 else 0.0
     if shortfall > MAX_INSERTION_SHORTFALL:
         raise SimulationError(
-            f"{out}: the feed fell short: {seg.total_mass:.4g} kg inserted of {expected:.4g} kg requested "
+            f"{out}: the feed fell short: {seg.total_inserted} particles inserted of {requested:.1f} requested "
             f"({shortfall:.1%} short, at most {MAX_INSERTION_SHORTFALL:.0%} allowed)",
             tail,
         )
@@ -346,6 +351,24 @@ def expected_inserted_mass(derived: dict[str, Any], last_insert_step: int) -> fl
     k = derived["insert_every"]
     events = (last_insert_step - 1) // k + 1
     return derived["feed_mass_rate"] * k * derived["dt"] * events
+
+
+def expected_inserted_particles(derived: dict[str, Any], last_insert_step: int) -> float:
+    """Number of particles the feed requested up to and including ``last_insert_step``.
+
+    ``fix insert/rate/region`` divides each event's mass ``massrate * k * dt`` by the
+    distribution's expected particle mass ``1 / sum(w_i / m_i)`` (mass fractions ``w_i``
+    and masses ``m_i`` of the templates).
+    """
+    if last_insert_step < 0:
+        return 0.0
+    inverse = sum(
+        t["mass_fraction"] / (s["density"] * math.pi / 6.0 * (2.0 * t["radius"]) ** 3)
+        for s in derived["species"] for t in s["templates"]
+    )
+    k = derived["insert_every"]
+    events = (last_insert_step - 1) // k + 1
+    return derived["feed_mass_rate"] * k * derived["dt"] * inverse * events
 
 
 def read_log_lines(rundir: str | Path) -> Iterable[str]:

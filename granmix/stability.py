@@ -633,6 +633,20 @@ def judge(ind: Indicators, error: str | None = None, thresholds: Thresholds = TH
     return reasons
 
 
+def verdict_of(reasons: list[str]) -> str:
+    """``pass`` without reasons; ``warn`` when every reason is an overlap; else ``fail``.
+
+    Deep overlaps alone come from soft contacts between particles of very different
+    mass: the run stays stable and a shorter ``t_c`` cures them, so validation warns
+    (:class:`~granmix.errors.SoftContactWarning`). Everything else (a failed run,
+    created energy, thrown particles, dangerous builds, lost particles, a short feed) is
+    unsafe and validation refuses it.
+    """
+    if not reasons:
+        return "pass"
+    return "warn" if all("overlap" in r for r in reasons) else "fail"
+
+
 def _first_line(err: BaseException) -> str:
     text = str(err).split("\n--- last lines", 1)[0].strip()
     return " ".join(text.split())
@@ -694,7 +708,7 @@ def run_case(case: Case, workdir: str | Path, *, liggghts: str = "liggghts", thr
         "shortfall": ind.shortfall,
         "mass_shortfall": ind.mass_shortfall,
         "wall_time_s": wall,
-        "verdict": "fail" if reasons else "pass",
+        "verdict": verdict_of(reasons),
         "reasons": "; ".join(reasons),
         "error": error or "",
         "scene": json.dumps(case.spec, sort_keys=True),

@@ -111,7 +111,7 @@ BAD = [
     (grid(series=[{"name": "s", "product": {"spices.R_rho": [1]}}]), ["series.0.product", "spices.R_rho"]),
     (grid(series=[{"name": "s", "points": [{"species.R_rho": 1}, {"species.R_d": 0.8}]}]),
      ["series[0] (s) case 1 (species.R_d = 0.8)", "species.R_d = 0.8: must be >= 1"]),
-    (grid(series=[{"name": "s", "product": {"species.R_rho": [1, -2]}}]), ["species.R_rho = -2", "must be > 0"]),
+    (grid(series=[{"name": "s", "product": {"species.R_rho": [1, -2]}}]), ["species.R_rho = -2", "must be >= 0.1"]),
     (grid(series=[{"name": "s", "product": {"species.R_d": [2.5]}}]), ["case 0 (species.R_d = 2.5)", "geometry.gap"]),
     (grid(overrides={"run": {"durations": 1}}), ["overrides", "unknown key(s) 'durations' at run"]),
     (grid(series=[{"name": "s", "points": [{"species.R_rho": 1}]}, {"name": "s", "points": [{"species.R_rho": 2}]}]),
@@ -148,7 +148,7 @@ def test_cases_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     path = write(tmp_path, grid(series=[{"name": "s", "product": {"species.R_rho": [30]}}]))
     assert main(["cases", str(path)]) == 2
     err = capsys.readouterr().err
-    assert str(path) in err and "species.R_rho = 30: must be <= 20" in err
+    assert str(path) in err and "species.R_rho = 30: must be <= 10" in err
 
 
 # ----------------------------------------------------------------------------- case directories

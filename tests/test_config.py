@@ -36,8 +36,12 @@ def test_file_overrides_preset(tmp_path: Path) -> None:
 
 BAD = [
     ({"species": {"R_d": 0.9}}, "species.R_d = 0.9", ">= 1"),
-    ({"species": {"R_rho": 0}}, "species.R_rho = 0", "> 0"),
-    ({"species": {"R_rho": -2}}, "species.R_rho = -2", "> 0"),
+    ({"species": {"R_rho": 0}}, "species.R_rho = 0", ">= 0.1"),
+    ({"species": {"R_rho": -2}}, "species.R_rho = -2", ">= 0.1"),
+    ({"species": {"R_rho": 12}}, "species.R_rho = 12", "<= 10"),
+    ({"species": {"R_d": 3.5}}, "species.R_d = 3.5", "<= 3"),
+    ({"run": {"steps_per_collision": 8}}, "run.steps_per_collision = 8", "exceeded the overlap limit in the stability battery"),
+    ({"species": {"R_d": 3, "R_rho": 10}, "geometry": {"gap": 0.013, "feed_length": 0.02}}, "makes the heaviest particle 270 times", "R_rho * R_d^3"),
     ({"feed": {"c_l": -0.1}}, "feed.c_l = -0.1", ">= 0"),
     ({"feed": {"c_l": 1.5}}, "feed.c_l = 1.5", "<= 1"),
     ({"contacts": {"restitution": 0}}, "contacts.restitution = 0", "> 0"),
@@ -87,3 +91,15 @@ def test_overrides_are_checked_too() -> None:
 def test_height_too_low_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="geometry.height = 0.02 m is too low"):
         load_scene(write(tmp_path, {"preset": "tiny", "geometry": {"height": 0.02}}))
+
+
+def test_soft_contacts_warn_with_the_cure() -> None:
+    from granmix.errors import SoftContactWarning
+
+    with pytest.warns(SoftContactWarning, match=r"contacts.t_c = 0.0005 s is soft.*contacts.t_c <= "):
+        load_scene("tiny", {"species": {"R_rho": 10}})
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_scene("tiny", {"species": {"R_rho": 10}, "contacts": {"t_c": 2e-4}})

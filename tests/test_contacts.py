@@ -44,6 +44,7 @@ PAIRS = [("small", "small"), ("small", "large"), ("large", "large"), ("small", "
 
 
 @pytest.mark.liggghts
+@pytest.mark.filterwarnings("ignore::granmix.errors.SoftContactWarning")
 @pytest.mark.parametrize("R_rho", [0.1, 1.0, 10.0])
 @pytest.mark.parametrize("pair", PAIRS, ids=["-".join(p) for p in PAIRS])
 def test_liggghts_binary_collision_matches_request(liggghts_exe: str, R_rho: float, pair: tuple[str, str]) -> None:

@@ -210,7 +210,11 @@ def test_committed_table_is_the_full_battery_and_the_doc_shows_it() -> None:
 
 
 def unsafe_rows() -> list[dict]:
-    return [r for r in committed_rows() if r["verdict"] != "pass"]
+    return [r for r in committed_rows() if r["verdict"] == "fail"]
+
+
+def warned_rows() -> list[dict]:
+    return [r for r in committed_rows() if r["verdict"] == "warn"]
 
 
 @pytest.mark.parametrize("row", unsafe_rows() if COMMITTED_TABLE.exists() else [], ids=lambda r: r["case"])
@@ -221,6 +225,23 @@ def test_every_scene_the_battery_marks_unsafe_is_refused_before_any_run(tmp_path
         render(spec, out)
     assert not out.exists(), "validation must refuse before a run directory is written"
     assert re.search(r"= \S+", str(info.value)), "the message names the field and its value"
+
+
+@pytest.mark.parametrize("row", warned_rows() if COMMITTED_TABLE.exists() else [], ids=lambda r: r["case"])
+def test_every_scene_the_battery_warns_about_warns_at_validation(row: dict) -> None:
+    from granmix.errors import SoftContactWarning
+
+    assert all("overlap" in reason for reason in row["reasons"].split("; "))
+    with pytest.warns(SoftContactWarning, match="contacts.t_c <= "):
+        load_scene(scene_spec(row))
+
+
+def test_verdicts() -> None:
+    from granmix.stability import verdict_of
+
+    assert verdict_of([]) == "pass"
+    assert verdict_of(["pair overlap 15.9% > 10%", "wall overlap 11.0% > 10%"]) == "warn"
+    assert verdict_of(["pair overlap 15.9% > 10%", "3 lost, 0 outside the walls"]) == "fail"
 
 
 def test_the_battery_has_unsafe_rows_and_a_safe_reference() -> None:
