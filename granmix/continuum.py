@@ -327,6 +327,8 @@ def solve_dimensionless(
     m = np.diff(Wf)  # exact integral of (1 + Z) over each cell: the discrete flow is divergence free
     Wint = Wf[1:-1]  # W at the interior faces 1..N-1 (all < 0)
     C1f, C2f = seg.C1, seg.C2
+    fallbacks = 0  # steps taken with implicit Euler instead of TR-BDF2
+    failed_iterations = 0  # Newton iterations of rejected attempts
 
     def rate(cn: np.ndarray, Xs: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Net outward normal flux ``r_j`` of every cell (``d/dX[(1-X) m c] = -r``) and its tridiagonal Jacobian."""
@@ -347,17 +349,34 @@ def solve_dimensionless(
         g0 = 2.0 * s_ * dn / h
         g1 = 2.0 * g0 * kk
         g2 = g0 * kk * kk
-        visc = _positive_part_integral(e2 - g2, e1 - g1, e0 - g0, lo_c, up_c) + _positive_part_integral(
-            -e2 - g2, -e1 - g1, -e0 - g0, lo_c, up_c
-        )
-        F = F - 0.5 * visc
+        g0 = np.broadcast_to(g0, e0.shape)
+        g1 = np.broadcast_to(g1, e0.shape)
+        g2 = np.broadcast_to(g2, e0.shape)
+        # the viscosity vanishes on faces where |H'| cannot exceed 2 s Dn G / h between
+        # the two cell values (a cheap bound); it is integrated only on the others
+        mabs = np.maximum(np.abs(lo_c), np.abs(up_c))
+        hmax = np.abs(e0) + mabs * (np.abs(e1) + mabs * np.abs(e2))
+        gmin = g0 * np.maximum(1.0 + kk * np.minimum(np.minimum(lo_c, up_c), 0.0), 0.0) ** 2
+        act = hmax > gmin
+        if np.any(act):
+            a0, a1, a2, b0, b1, b2 = e0[act], e1[act], e2[act], g0[act], g1[act], g2[act]
+            la, ua = lo_c[act], up_c[act]
+            visc = np.zeros_like(F)
+            visc[act] = _positive_part_integral(a2 - b2, a1 - b1, a0 - b0, la, ua) + _positive_part_integral(
+                -a2 - b2, -a1 - b1, -a0 - b0, la, ua
+            )
+            F = F - 0.5 * visc
         Ffull = np.zeros((B, N + 1))
         Ffull[:, 1:-1] = F
         Ffull[:, 0] = Wf[0] * cn[:, 0]  # deposition through the bed, with the bottom-cell concentration
         r = np.diff(Ffull, axis=1)
 
         def nu(c: np.ndarray) -> np.ndarray:
-            return np.maximum(np.abs(e0 + c * (e1 + c * e2)) - (g0 + c * (g1 + c * g2)), 0.0)
+            out = np.zeros_like(c)
+            if np.any(act):
+                ca = c[act]
+                out[act] = np.maximum(np.abs(e0[act] + ca * (e1[act] + ca * e2[act])) - (g0[act] + ca * (g1[act] + ca * g2[act])), 0.0)
+            return out
 
         # dF/d(lower cell) >= 0 and dF/d(upper cell) <= 0: the flux is monotone
         dF_lo = 0.5 * Wint + s_ * (0.5 * lam * dSc[:, :-1] + dn * G[:, :-1] / h) + 0.5 * nu(lo_c)
@@ -451,8 +470,6 @@ def solve_dimensionless(
     c_min = c.min(axis=1)
     c_max = c.max(axis=1)
     iterations = 0
-    fallbacks = 0
-    failed_iterations = 0
     def advance(cold: np.ndarray, Xa: float, Xb: float, depth: int) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]:
         """Second-order step; where it would leave [0, 1] (the feed discontinuity at X = 0,
         the draining end X -> 1) the step is halved, and after _MAX_SPLITS halvings an

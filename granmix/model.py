@@ -38,7 +38,7 @@ DIRECTIONS = ("rising", "mixed", "sinking")
 PAIR_CLASSES = ("bidirectional", "rising", "sinking", "neutral")
 
 
-def _check_c(c_l: np.ndarray, where: str) -> np.ndarray:
+def _check_c(c_l: np.ndarray | float, where: str) -> np.ndarray:
     c = np.asarray(c_l, dtype=float)
     bad = ~np.isfinite(c) | (c < 0.0) | (c > 1.0)
     if np.any(bad):

@@ -37,6 +37,17 @@ _LABEL_RRHO = r"density ratio $R_\rho = \rho_l/\rho_s$"
 _LABEL_RD = r"size ratio $R_d = d_l/d_s$"
 
 
+def _log_ratio_axis(ax: Axes) -> None:
+    """Log-scaled R_rho axis with plain-number tick labels."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
+    ax.set_xscale("log")
+    fmt = FuncFormatter(lambda v, _pos: f"{v:g}")
+    ax.xaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    ax.xaxis.set_major_formatter(fmt)
+    ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _pos: ""))
+
+
 def _axes(ax: Axes | None) -> Axes:
     if ax is not None:
         return ax
@@ -114,7 +125,7 @@ def equilibrium_map(
     # boundaries of the uni-directional regions: c_eq = 0 (C_1 = 0) and c_eq = 1 (C_1 + C_2 = 0)
     ax.contour(RR, RD, C1, levels=[0.0], colors="#b2182b", linewidths=1.6)
     ax.contour(RR, RD, C1 + C2, levels=[0.0], colors="#2166ac", linewidths=1.6)
-    ax.set_xscale("log")
+    _log_ratio_axis(ax)
     ax.set_xlim(*rr_rng)
     ax.set_ylim(*rd_rng)
     ax.set_xlabel(_LABEL_RRHO)
@@ -202,6 +213,7 @@ def offset_map(
     levels = np.linspace(-lim, lim, 21)
     cmap = "RdBu_r"
     handles: list[Any] = []
+    mappable: Any = None
     if rr.ndim == 2:
         mappable = ax.contourf(rr, rd, np.where(finite, off, np.nan), levels=levels, cmap=cmap, norm=norm, extend="both")
         ax.contour(rr, rd, off, levels=[-band, band], colors="0.35", linewidths=0.7, linestyles="--")
@@ -211,8 +223,12 @@ def offset_map(
     else:
         pts = finite
         x, y, z = rr[pts], rd[pts], off[pts]
-        x_rng = (float(x.min()), float(x.max()))
-        y_rng = (float(y.min()), float(y.max()))
+        # leave a margin so that symbols on the edge of the sampled region show whole
+        lx = np.log(x)
+        pad_x = 0.06 * max(float(lx.max() - lx.min()), 0.1)
+        pad_y = 0.06 * max(float(y.max() - y.min()), 0.05)
+        x_rng = (float(np.exp(lx.min() - pad_x)), float(np.exp(lx.max() + pad_x)))
+        y_rng = (float(y.min() - pad_y), float(y.max() + pad_y))
         if x.size >= 3:
             base = mtri.Triangulation(np.log(x), y)
             tri = mtri.Triangulation(x, y, triangles=base.triangles)
@@ -244,7 +260,7 @@ def offset_map(
         handles.append(Line2D([], [], color="k", lw=1.8, label=rf"model $c_{{l,eq}} = {float(c_feed):g}$ ({coefficients.name})"))
     elif coefficients is None:
         handles.append(Line2D([], [], color="none", label="no coefficient set configured"))
-    ax.set_xscale("log")
+    _log_ratio_axis(ax)
     ax.set_xlim(*x_rng)
     ax.set_ylim(*y_rng)
     ax.set_xlabel(_LABEL_RRHO)
@@ -332,6 +348,7 @@ def save_figure(ax: Axes, path: str | Path, dpi: int = 150) -> Path:
         raise ConfigError(f"{p}: figure output must end in .png or .pdf; got {p.suffix or 'no suffix'!r}")
     p.parent.mkdir(parents=True, exist_ok=True)
     tmp = p.with_name(p.name + ".in_progress")
-    ax.figure.savefig(tmp, format=fmt, dpi=dpi)
+    fig: Any = ax.figure
+    fig.savefig(tmp, format=fmt, dpi=dpi)
     tmp.replace(p)
     return p

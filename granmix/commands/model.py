@@ -224,9 +224,10 @@ def _predict(args: argparse.Namespace) -> int:
     geo = _geometry(args, R_d)
     if geo is None or geo["delta"] is None:
         raise ConfigError("granmix predict: give --scene NAME, or --L and --d-s (and optionally --q, --delta)")
-    grid = {"nx": args.nx or continuum.DEFAULT_NX, "nz": args.nz or continuum.DEFAULT_NZ}
+    grid = {"nx": int(args.nx or continuum.DEFAULT_NX), "nz": int(args.nz or continuum.DEFAULT_NZ)}
     sol, notes = _with_notes(
-        lambda: continuum.solve_heap(R_d, R_rho, c_l, cs, L=geo["L"], delta=geo["delta"], d_s=geo["d_s"], q=geo["q"], **grid)
+        lambda: continuum.solve_heap(R_d, R_rho, c_l, cs, L=geo["L"], delta=geo["delta"], d_s=geo["d_s"], q=geo["q"],
+                                     nx=grid["nx"], nz=grid["nz"])
     )
     print(f"continuum heap prediction, coefficients {cs.name} ({cs.origin})")
     print(f"  R_d = {R_d:g}, R_rho = {R_rho:g}, feed c_l = {c_l:g}")
@@ -307,13 +308,15 @@ def _plot_offset(args: argparse.Namespace) -> int:
     geo = _geometry(args, None)
     if geo is None:
         raise ConfigError("granmix plot offset-map: give --scene NAME, or --L and --d-s")
+    if cs is None:  # pragma: no cover - _load raises first
+        raise ConfigError("granmix plot offset-map: --coefficients FILE is required for a predicted map")
     c_feed = args.c_l if args.c_l is not None else (float(geo["scene"]["feed"]["c_l"]) if geo["scene"] else None)
     if c_feed is None:
         raise ConfigError("granmix plot offset-map: give --c-l")
     from granmix.design import DEFAULT_R_D_RANGE, DEFAULT_R_RHO_RANGE
 
-    rr_rng = _rng(args.R_rho_range) or (cs.validity.R_rho if np.all(np.isfinite(cs.validity.R_rho)) and cs.validity.R_rho[0] > 0 else DEFAULT_R_RHO_RANGE)
-    rd_rng = _rng(args.R_d_range) or (cs.validity.R_d if np.all(np.isfinite(cs.validity.R_d)) else DEFAULT_R_D_RANGE)
+    rr_rng: tuple[float, float] = _rng(args.R_rho_range) or (cs.validity.R_rho if np.all(np.isfinite(cs.validity.R_rho)) and cs.validity.R_rho[0] > 0 else DEFAULT_R_RHO_RANGE)
+    rd_rng: tuple[float, float] = _rng(args.R_d_range) or (cs.validity.R_d if np.all(np.isfinite(cs.validity.R_d)) else DEFAULT_R_D_RANGE)
     if args.n_R_rho < 2 or args.n_R_d < 2:
         raise ConfigError("granmix plot offset-map: --n-R-rho and --n-R-d must be >= 2")
     RR, RD = np.meshgrid(np.geomspace(*rr_rng, args.n_R_rho), np.linspace(*rd_rng, args.n_R_d))
