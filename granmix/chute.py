@@ -45,6 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from granmix.config import (
+    MAX_MASS_RATIO,
     MIN_STEPS_PER_COLLISION,
     deep_merge,
     load_schema,
@@ -125,6 +126,13 @@ def check_chute(scene: Mapping[str, Any], *, source: str) -> None:
             f"{source}: run.dump_interval = {run['dump_interval']!r} s exceeds run.duration = {run['duration']!r} s: "
             "the run would write no particle dump"
         )
+    ratio = sp["R_rho"] * sp["R_d"] ** 3
+    if max(ratio, 1.0 / ratio) > MAX_MASS_RATIO * (1.0 + 1e-9):
+        raise ConfigError(
+            f"{source}: species.R_rho * species.R_d^3 = {ratio:.4g}: one particle would be more than "
+            f"{MAX_MASS_RATIO:g} times as heavy as the other, beyond what the stability battery ran safely "
+            f"(docs/stability.md); keep the mass ratio between 1/{MAX_MASS_RATIO:g} and {MAX_MASS_RATIO:g}"
+        )
     d_l = sp["R_d"] * sp["d_s"]
     d_b = geo["base_diameter"] * sp["d_s"]
     n_x = math.floor(geo["length"] * d_l / d_b + 1e-9)
@@ -162,6 +170,9 @@ def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
         {"species": "small", "type": 1, "diameter": d_s, "radius": 0.5 * d_s, "density": rho_s, "volume_fraction": 1.0 - c_l, "mass_fraction": 1.0 - w_l},
         {"species": "large", "type": 2, "diameter": d_l, "radius": 0.5 * d_l, "density": rho_l, "volume_fraction": c_l, "mass_fraction": w_l},
     ]
+    for s in species:
+        # One particle template per species, in the shape of the heap scenes' derived block.
+        s["templates"] = [{"radius": s["radius"], "mass_fraction": s["mass_fraction"]}]
     dt = con["t_c"] / run["steps_per_collision"]
     steps_total = math.ceil(run["duration"] / dt - 1e-9)
 

@@ -114,3 +114,9 @@ def test_large_particles_rise_at_equal_density(tmp_path: Path, liggghts_exe: str
     assert mean > 3 * err, f"w_l/(gamma_dot d_s) = {mean:.3g} +- {err:.2g}"
     raw = used["w_l"].to_numpy()
     assert np.average(raw, weights=1 / used["w_l_se"].to_numpy() ** 2) > 0
+
+
+def test_mass_ratio_beyond_the_stability_battery_is_refused() -> None:
+    with pytest.raises(ConfigError, match="more than 135 times as heavy"):
+        load_chute({"species": {"R_d": 3.0, "R_rho": 6.0}})
+    load_chute({"species": {"R_d": 3.0, "R_rho": 5.0}})

@@ -108,8 +108,8 @@ def register(subparsers: Any) -> None:
 
     q = sub.add_parser("plan", help="list the cases of a calibration and the time they take at a given throughput")
     q.add_argument("config", help="calibration YAML")
-    q.add_argument("--throughput", type=float, default=6.6e6,
-                   help="particle-steps per second of one single-rank run (default 6.6e6, measured on an idle core)")
+    q.add_argument("--throughput", type=float, default=5.5e6,
+                   help="particle-steps per second of one single-rank run (default 5.5e6: a 3,800-particle chute per CPU-second)")
     q.add_argument("--jobs", type=int, default=2, help="runs side by side (default 2)")
     q.add_argument("--list", action="store_true", help="print one line per case")
     q.set_defaults(func=_plan)

@@ -1,4 +1,5 @@
-# A larger calibration for a cluster: a finer grid reaching lighter large particles,
+# A larger calibration for a cluster: a finer grid reaching lighter large particles and
+# the largest mass ratio the stability battery ran safely (R_d = 3, R_rho = 5: 135),
 # five initial concentrations, two seeds at every point, a longer and wider chute with
 # longer runs (smaller errors per point), more held-out points and a seed repeat.
 # 6 x 7 points x 5 c_l x 2 seeds + held-out and repeat runs = 460 runs; run the shards
@@ -14,7 +15,7 @@ scene:
     duration: 5
 fit:
   R_d: [1.25, 1.5, 1.75, 2.0, 2.5, 3.0]
-  R_rho: [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0]
+  R_rho: [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0]
 c_l: [0.1, 0.3, 0.5, 0.7, 0.9]
 seeds: [1, 2]
 held_out:

@@ -26,13 +26,13 @@ properties:
     properties:
       R_d:
         type: array
-        description: Size ratios (>= 1), increasing.
-        items: {type: number, minimum: 1, maximum: 5}
+        description: Size ratios (1 to 3), increasing.
+        items: {type: number, minimum: 1, maximum: 3}
         minItems: 1
       R_rho:
         type: array
-        description: Density ratios (> 0), increasing.
-        items: {type: number, exclusiveMinimum: 0, maximum: 20}
+        description: Density ratios (0.1 to 10), increasing.
+        items: {type: number, minimum: 0.1, maximum: 10}
         minItems: 1
   c_l:
     type: array

@@ -38,15 +38,15 @@ properties:
         default: 1000
       R_d:
         type: number
-        description: Size ratio R_d = d_l / d_s, at least 1.
+        description: Size ratio R_d = d_l / d_s, from 1 to 3 (the range the stability battery covered).
         minimum: 1
-        maximum: 5
+        maximum: 3
         default: 1.5
       R_rho:
         type: number
-        description: Density ratio R_rho = rho_l / rho_s, positive (above 1 large particles are heavy).
-        exclusiveMinimum: 0
-        maximum: 20
+        description: Density ratio R_rho = rho_l / rho_s, from 0.1 to 10 (above 1 large particles are heavy).
+        minimum: 0.1
+        maximum: 10
         default: 1.0
   mixture:
     type: object
