@@ -263,15 +263,36 @@ def _series_points(entry: Mapping[str, Any]) -> list[dict[str, Any]]:
     return points
 
 
-def _check_coefficients(path: str, source: str) -> None:
+#: Directory of the coefficient sets that ship with granmix.
+SHIPPED_COEFFICIENTS = Path(__file__).resolve().parent / "data" / "coefficients"
+
+
+def resolve_coefficients(value: str, source: str) -> str:
+    """The coefficient file a grid names: a shipped set by name, or a path; checked.
+
+    A value without a directory or suffix that names a file
+    ``granmix/data/coefficients/<value>.yaml`` is that shipped set (so a grid works from
+    any working directory); anything else is a path, relative to the working directory.
+    Returns the path; ConfigError when the file is missing or not a valid set.
+    """
     from granmix.coefficients import load_coefficients
 
-    if not Path(path).is_file():
-        raise ConfigError(f"{source}: coefficients = {path!r}: no such file (relative paths start from {os.getcwd()})")
+    shipped = SHIPPED_COEFFICIENTS / f"{value}.yaml"
+    if "/" not in value and not Path(value).suffix and shipped.is_file():
+        path = str(shipped)
+    else:
+        path = value
+        if not Path(path).is_file():
+            names = sorted(p.stem for p in SHIPPED_COEFFICIENTS.glob("*.yaml")) if SHIPPED_COEFFICIENTS.is_dir() else []
+            raise ConfigError(
+                f"{source}: coefficients = {value!r}: no such file (relative paths start from {os.getcwd()}; "
+                f"shipped sets: {', '.join(names) or 'none'})"
+            )
     try:
         load_coefficients(path)
     except ConfigError as err:
-        raise ConfigError(f"{source}: coefficients = {path!r}: {err}") from err
+        raise ConfigError(f"{source}: coefficients = {value!r}: {err}") from err
+    return path
 
 
 def load_grid(source: str | Path | Mapping[str, Any], *, label: str | None = None) -> Grid:
@@ -307,7 +328,7 @@ def load_grid(source: str | Path | Mapping[str, Any], *, label: str | None = Non
     validate(base, "scene", source=f"{where}: overrides")
     coefficients = data.get("coefficients")
     if coefficients is not None:
-        _check_coefficients(coefficients, where)
+        coefficients = resolve_coefficients(coefficients, where)
     names: set[str] = set()
     series = []
     for i, entry in enumerate(data["series"]):

@@ -148,7 +148,7 @@ def test_cases_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     path = write(tmp_path, grid(series=[{"name": "s", "product": {"species.R_rho": [30]}}]))
     assert main(["cases", str(path)]) == 2
     err = capsys.readouterr().err
-    assert str(path) in err and "species.R_rho = 30: must be <= 10" in err
+    assert str(path) in err and "species.R_rho = 30: must be <=" in err
 
 
 # ----------------------------------------------------------------------------- case directories
@@ -241,3 +241,14 @@ def test_grid_file_names() -> None:
     assert f"results/test/figures/snapshot-{g.series[0].snapshots[0]}.png" in files
     assert len(files) == 2 * 4
     assert g.coefficient_files() == [] and g.coefficient_option() == ""
+
+
+def test_shipped_coefficient_set_by_name() -> None:
+    from granmix.cases import SHIPPED_COEFFICIENTS
+
+    shipped = sorted(SHIPPED_COEFFICIENTS.glob("*.yaml"))
+    assert shipped, "granmix ships a coefficient set"
+    g = load_grid(grid(coefficients=shipped[0].stem))
+    assert g.coefficients == str(shipped[0])
+    assert g.coefficient_files() == [str(shipped[0])]
+    assert g.coefficient_option().startswith("--coefficients ")

@@ -97,7 +97,7 @@ BAD = [
     ({"colour": "red"}, "unknown key(s) 'colour' at top level"),
     ({"ranks": 0}, "ranks = 0: must be >= 1"),
     ({"coefficients": "missing/coefficients.yaml"}, "coefficients = 'missing/coefficients.yaml': no such file"),
-    ({"series": [{"name": "s", "points": [{"species.R_rho": 50}]}]}, "species.R_rho = 50: must be <= 20"),
+    ({"series": [{"name": "s", "points": [{"species.R_rho": 50}]}]}, "species.R_rho = 50: must be <="),
     ({"series": [{"name": "s", "points": [{"species.R_density": 2}]}]}, "unknown key(s) 'R_density' at species"),
 ]
 

@@ -15,8 +15,10 @@ ranks: 1
 # Open MPI's mpiexec binds the ranks of every launch to the first cores, so runs side by
 # side would share a core; --bind-to none leaves the placement to the kernel.
 mpi: mpiexec --bind-to none
-# No coefficient set ships yet; the figures say so in their legends.
-coefficients: null
+# The model curves come from the coefficient set granmix calibrated from its own chute
+# runs (docs/calibration.md); its validity range is R_d 1.5 to 2, R_rho 1 to 3, so the
+# R_rho = 4 column of the offset map lies beyond it and the curve there is extrapolated.
+coefficients: granmix-chute-v1
 series:
   - name: feed-0.1
     overrides: {feed: {c_l: 0.1}}

@@ -2,9 +2,12 @@
 # bottom at 28°, q = 20 cm^2/s, 40 s of filling), 30 cases at feed c_l = 0.1 and 32 at
 # c_l = 0.6 in the (R_d, R_rho) plane, R_d from 1.25 to 3 and R_rho from 1 to 5.
 #
-# How the points were chosen. No coefficient set ships yet, so the band where the model
-# predicts mixing cannot be computed; the points follow a guide curve instead, and lie
-# densest around it:
+# How the points were chosen. They follow a guide curve and lie densest around it. The
+# coefficient set the figures draw the model curve from, granmix-chute-v1, covers only
+# R_d 1.5 to 2 and R_rho 1 to 3 (docs/calibration.md), a corner of this plane, so it
+# cannot place the points over the whole map; inside its range it puts the c_l,eq = 0.1
+# band at R_rho = 2.5 for R_d = 2 (guide: 2.8) and just above R_rho = 3 for R_d = 1.5
+# (guide: 2).
 #
 #   feed c_l = 0.1:  R_rho_guide = 2 (R_d / 1.5)^1.2
 #       It passes through the source study's anchor (R_d = 1.5, c_l = 0.1: rising at
@@ -20,9 +23,8 @@
 #       R_d = 3. Eight size ratios, four density ratios each: 0.7, 0.9, 1.12 and 1.35 of
 #       the guide (capped as above).
 #
-# Once a calibrated coefficient set ships, name it under `coefficients:` (the figures
-# then draw the model's c_l,eq = c_l curve) and move the points onto the band it predicts
-# (`granmix design --c-l 0.1 --R-d 2 --coefficients FILE` gives R_rho on the band).
+# A set calibrated over the whole plane should replace the guide: `granmix design --c-l 0.1
+# --R-d 2.5 --coefficients FILE` gives the R_rho on its band at each size ratio.
 #
 # Cost: a case is about 1.6e5 particles and 1.6e6 steps (granmix.cases.estimate_cost),
 # some 7 core-hours; on 8 ranks the simulation rule asks for a bit over 2 hours.
@@ -31,7 +33,7 @@ description: The source study's offset maps, 30 cases at c_l = 0.1 and 32 at c_l
 scene: paper
 ranks: 8
 mpi: mpiexec
-coefficients: null
+coefficients: granmix-chute-v1
 series:
   - name: feed-0.1
     overrides: {feed: {c_l: 0.1}}
