@@ -229,11 +229,23 @@ def test_every_scene_the_battery_marks_unsafe_is_refused_before_any_run(tmp_path
 
 @pytest.mark.parametrize("row", warned_rows() if COMMITTED_TABLE.exists() else [], ids=lambda r: r["case"])
 def test_every_scene_the_battery_warns_about_warns_at_validation(row: dict) -> None:
+    """A `warn` row (deep overlaps only) warns; or is refused for a limit measured on other rows."""
+    import warnings
+
     from granmix.errors import SoftContactWarning
 
     assert all("overlap" in reason for reason in row["reasons"].split("; "))
-    with pytest.warns(SoftContactWarning, match="contacts.t_c <= "):
-        load_scene(scene_spec(row))
+    refused = None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            load_scene(scene_spec(row))
+        except ConfigError as err:
+            refused = err
+    if refused is None:
+        assert any(issubclass(w.category, SoftContactWarning) and "contacts.t_c <= " in str(w.message) for w in caught)
+    else:  # the mass-ratio limit comes from the rows that failed for other reasons
+        assert "times as heavy as the lightest" in str(refused)
 
 
 def test_verdicts() -> None:
