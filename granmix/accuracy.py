@@ -912,9 +912,13 @@ def plot_axis(table: "pd.DataFrame", axis: str, *, band: float = 0.015, sigmas: 
         w = g[time_col].astype(float)
         top.errorbar(w, g["offset"], yerr=sigmas * g["uncertainty"].astype(float), marker="o", color=colour,
                      capsize=3, label=point)
-        for x, y, s in zip(w, g["offset"], g["setting"]):
-            top.annotate(f"{s:g}" if isinstance(s, (int, float)) else str(s), (x, y), textcoords="offset points",
-                         xytext=(4, 4), fontsize=7, color=colour)
+        se = g["uncertainty"].astype(float)
+        for x, y, s, u in zip(w, g["offset"], g["setting"], se):
+            text = f"{s:g}" if isinstance(s, (int, float)) else str(s)
+            if not math.isfinite(u):  # e.g. a bed that never came to rest: no measurable deposit
+                text += " (no uncertainty)"
+                top.plot([x], [y], marker="x", ms=10, color="k", zorder=5)
+            top.annotate(text, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color=colour)
         dev = g["deviation"].abs().astype(float).where(g["deviation"].abs() > 0)
         bottom.plot(w, dev, marker="o", color=colour, label=f"{point}: |offset - reference|")
         bottom.plot(w, g["uncertainty"].astype(float), marker="s", ls="--", color=colour, mfc="none",
