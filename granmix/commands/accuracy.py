@@ -65,6 +65,8 @@ def run(args: argparse.Namespace) -> int:
         for r in study.runs:
             c = estimate_cost(r.scene, study.ranks)
             flag = "  study only (N below the validation limit)" if r.study_only else ""
+            if r.stop_time is not None:
+                flag += f"  stops at {r.stop_time:g} s (compared there)"
             print(f"{r.id}  point {r.point}  heap {r.heap}  axes {','.join(r.axes)}  "
                   f"~{c.particles} particles, {c.steps} steps{flag}")
         return 0
