@@ -71,10 +71,15 @@ MIN_GAP_IN_LARGE_DIAMETERS = 2.0
 #: placement with an overlap check fails to place all particles well before 0.3.
 MAX_FEED_REGION_FILL = 0.25
 
+# Ranges set by the stability battery, said when they are exceeded.
+_RANGE_HINTS = {
+    "species.R_d": "the range the stability battery measured, docs/stability.md",
+    "species.R_rho": "0.1 to 10 is the range the stability battery measured, docs/stability.md",
+}
 # A few fields have physical meanings worth repeating when they are violated.
 _FIELD_HINTS = {
-    "species.R_d": "the larger species is l, so R_d = d_l / d_s >= 1; the stability battery measured up to 3",
-    "species.R_rho": "R_rho = rho_l / rho_s is a ratio of densities; the stability battery measured 0.1 to 10",
+    "species.R_d": "the larger species is l, so R_d = d_l / d_s >= 1",
+    "species.R_rho": "R_rho = rho_l / rho_s is a ratio of densities",
     "feed.c_l": "c_l is a volume fraction",
     "contacts.restitution": "restitution is in (0, 1]",
     "contacts.t_c": "t_c is a collision time in s",
@@ -139,11 +144,14 @@ def _describe(error: Any) -> str:
     if validator == "type":
         return f"{field} = {value!r}: must be of type {error.validator_value}, not {type(value).__name__}"
     if validator == "minimum":
+        if field == "species.R_rho":
+            suffix = f" ({_RANGE_HINTS[field]})"
         return f"{field} = {value!r}: must be >= {error.validator_value}{suffix}"
     if validator == "exclusiveMinimum":
         return f"{field} = {value!r}: must be > {error.validator_value}{suffix}"
     if validator == "maximum":
-        return f"{field} = {value!r}: must be <= {error.validator_value}{suffix}"
+        hint = _RANGE_HINTS.get(field)
+        return f"{field} = {value!r}: must be <= {error.validator_value}" + (f" ({hint})" if hint else suffix)
     if validator == "exclusiveMaximum":
         return f"{field} = {value!r}: must be < {error.validator_value}{suffix}"
     if validator == "enum":
