@@ -185,9 +185,10 @@ def test_configuration_checks_name_the_problem() -> None:
 def test_cases_have_stable_ids_and_the_planned_count() -> None:
     cfg = load_calibration(QUICK)
     cs = cases(cfg)
-    assert len(cs) == (2 * 3 + 3 + 2) * 3
+    n_fit = len(cfg["fit"]["R_d"]) * len(cfg["fit"]["R_rho"]) * len(cfg["c_l"])
+    assert len(cs) == n_fit + (len(cfg["held_out"]) + len(cfg["seed_repeat"]["points"])) * len(cfg["c_l"])
     assert len({c.id for c in cs}) == len(cs)
-    assert [c.role for c in cs[:18]] == ["fit"] * 18 and cs[-1].role == "repeat"
+    assert [c.role for c in cs[:n_fit]] == ["fit"] * n_fit and cs[-1].role == "repeat"
     assert case_id(cs[0].scene) == cs[0].id
 
 

@@ -8,45 +8,54 @@ provenance:
     the run''s largest), fitted to (1 - c_l)(C_1 + C_2 c_l) by weighted linear least
     squares, errors scaled by sqrt(chi2/dof) where above 1, Fickian part A gamma_dot
     dbar^2 (dc/dz)/c with A = 0.042 added back. Surfaces: weighted polynomials of
-    degree 1 in ln R_d and 1 in ln R_rho through the point values.'
+    degree 2 in ln R_d and 1 in ln R_rho through the point values.'
   date: '2026-12-13'
   engine: LIGGGHTS-PUBLIC 3.8.0 (Debian package liggghts, Open MPI)
   scene: 'granmix chute (templates/chute.liggghts.j2, workflow/schemas/chute.schema.yaml):
     periodic length 16 d_l, gap 4 d_l, bed 8 d_l on a base of frozen d_s spheres,
     34 degrees, d_s = 0.002 m, rho_s = 1000 kg/m^3, t_c = 0.0005 s, e = 0.2, mu =
     0.5, dt = t_c/20, 2.5 s of flow per run'
-  notes: 'Grid R_d [1.5, 2.0] x R_rho [1.0, 2.0, 3.0], initial c_l [0.25, 0.5, 0.75],
-    seeds [1]; held out [[1.5, 1.5], [1.75, 2.0], [2.0, 2.5]]; seed repeat [[1.5,
-    1.0], [2.0, 3.0]] with seeds [2]. 33 runs, 1.87 h of wall time in total on 1 rank(s)
-    each (median 157 s per run). Regenerate: granmix calibrate run workflow/config/calibration-quick.yaml
+  notes: 'Grid R_d [1.25, 1.5, 2.0] x R_rho [1.0, 2.0, 3.0, 4.0], initial c_l [0.25,
+    0.5, 0.75], seeds [1]; held out [[1.5, 1.5], [1.75, 2.0], [2.0, 2.5]]; seed repeat
+    [[1.5, 1.0], [2.0, 3.0]] with seeds [2]. 51 runs, 2.21 h of wall time in total
+    on 1 rank(s) each (median 142 s per run). Regenerate: granmix calibrate run workflow/config/calibration-quick.yaml
     -w WORKDIR && granmix calibrate measure workflow/config/calibration-quick.yaml
     -w WORKDIR -o granmix-chute-v1.bins.csv && granmix calibrate fit workflow/config/calibration-quick.yaml
     granmix-chute-v1.bins.csv -o granmix-chute-v1.yaml (the fit alone from the shipped
-    bins table needs only the last step). Point fits: (R_d=1.5, R_rho=1): C_1=0.1181+-0.0155,
-    C_2=0.0606+-0.0301, chi2/dof=1.91; (R_d=1.5, R_rho=2): C_1=0.0171+-0.0172, C_2=0.1911+-0.0335,
-    chi2/dof=1.82; (R_d=1.5, R_rho=3): C_1=-0.0007+-0.0162, C_2=0.1562+-0.0319, chi2/dof=1.45;
-    (R_d=2, R_rho=1): C_1=0.1718+-0.0221, C_2=0.1397+-0.0457, chi2/dof=3.64; (R_d=2,
-    R_rho=2): C_1=0.0410+-0.0253, C_2=0.2657+-0.0515, chi2/dof=4.86; (R_d=2, R_rho=3):
-    C_1=-0.0986+-0.0268, C_2=0.4808+-0.0581, chi2/dof=4.47.'
+    bins table needs only the last step). Point fits: (R_d=1.25, R_rho=1): C_1=0.0984+-0.0187,
+    C_2=-0.0249+-0.0341, chi2/dof=2.09; (R_d=1.25, R_rho=2): C_1=0.0100+-0.0175, C_2=0.0577+-0.0330,
+    chi2/dof=1.72; (R_d=1.25, R_rho=3): C_1=-0.0618+-0.0183, C_2=0.1573+-0.0340, chi2/dof=1.72;
+    (R_d=1.25, R_rho=4): C_1=-0.0944+-0.0154, C_2=0.1655+-0.0295, chi2/dof=1.21; (R_d=1.5,
+    R_rho=1): C_1=0.1181+-0.0155, C_2=0.0606+-0.0301, chi2/dof=1.91; (R_d=1.5, R_rho=2):
+    C_1=0.0171+-0.0172, C_2=0.1911+-0.0335, chi2/dof=1.82; (R_d=1.5, R_rho=3): C_1=-0.0007+-0.0162,
+    C_2=0.1562+-0.0319, chi2/dof=1.45; (R_d=1.5, R_rho=4): C_1=-0.0582+-0.0173, C_2=0.1927+-0.0327,
+    chi2/dof=1.52; (R_d=2, R_rho=1): C_1=0.1718+-0.0221, C_2=0.1397+-0.0457, chi2/dof=3.64;
+    (R_d=2, R_rho=2): C_1=0.0410+-0.0253, C_2=0.2657+-0.0515, chi2/dof=4.86; (R_d=2,
+    R_rho=3): C_1=-0.0986+-0.0268, C_2=0.4808+-0.0581, chi2/dof=4.47; (R_d=2, R_rho=4):
+    C_1=-0.1310+-0.0206, C_2=0.4868+-0.0446, chi2/dof=3.09.'
 validity:
   R_d:
-  - 1.5
+  - 1.25
   - 2.0
   R_rho:
   - 1.0
-  - 3.0
+  - 4.0
   c_l:
   - 0.058
   - 0.999
 surface:
   kind: polynomial
   C_1:
-  - - 0.019410688018541372
-    - 0.06203453872233028
-  - - 0.23023464188852466
-    - -0.43011196910432825
+  - - 0.10966035998026147
+    - -0.2619452053901945
+  - - -0.10263236149379651
+    - 0.7692897523520159
+  - - 0.28632678505560705
+    - -1.0340127943253918
   C_2:
-  - - 0.0062198120966145964
-    - -0.16330308314315545
-  - - 0.16931722830859464
-    - 0.6465177213162487
+  - - -0.23505857456288481
+    - 0.39402036591470857
+  - - 1.1199088446494265
+    - -1.5524151594995814
+  - - -0.8584149594476109
+    - 1.9726807391650212
