@@ -32,9 +32,9 @@ timestep:
   points: [mixed]
   # N = 10 is below the scene validation limit (granmix.config.MIN_STEPS_PER_COLLISION);
   # the study builds it on its study-only path to measure what the limit protects.
-  steps_per_collision: [10, 20, 40]
-  # Compared on the deposit up to 3 s: the N = 10 and N = 40 runs keep the 4 s scene
-  # (box and feed) but stop at 3 s, which is what the session had room for at N = 40.
+  steps_per_collision: [10, 20, 40, 80]
+  # Compared on the deposit up to 3 s: the N = 10, 40 and 80 runs keep the 4 s scene
+  # (box and feed) but stop at 3 s, which is what the session had room for.
   end_time: 3.0
 scale:
   points: [mixed]
