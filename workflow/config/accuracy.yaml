@@ -6,9 +6,9 @@
 # particles rise at R_rho = 1, stay nearly mixed at R_rho = 2 and sink at R_rho = 3; one
 # point at c_l = 0.6) in the demo heap, filled for 4 s instead of the demo's 2.5 s so
 # that the duration axis reaches past the demo's duration. Reduced to fit two cores:
-# the time-step axis and the heap-size axis are run for the near-mixed point only,
-# N = 80 is left out (about four times the cost of N = 20), and the largest heap is the
-# double-width demo; workflow/config/accuracy-cluster.yaml is the full study.
+# the time-step axis and the heap-size axis are run for the near-mixed point only, the
+# time steps other than N = 20 stop at 3 s, and the largest heap is the double-width
+# demo; workflow/config/accuracy-cluster.yaml is the full study.
 study: accuracy
 description: Error against run time at four points in the demo heap, on one core per run.
 scene: demo
