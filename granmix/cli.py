@@ -21,6 +21,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "granmix.commands.calibrate",
     "granmix.commands.stability",
     "granmix.commands.workflow",
+    "granmix.commands.accuracy",
 )
 
 
