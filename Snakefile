@@ -22,28 +22,39 @@ if not workflow.overwrite_configfiles:
     configfile: os.path.join(workflow.basedir, "workflow", "config", "demo.yaml")
 
 
-# One schema, two doors: granmix.cases.load_grid checks the grid against
-# workflow/schemas/grid.schema.yaml (the same check as `granmix cases GRID.yaml`) and
-# resolves every case's scene through the scene schema, so an unknown key, a value out
-# of range or a missing coefficient file stops the workflow here, before any job
-# starts, with a message naming the file and the field.
-GRID = load_grid(config, label=", ".join(map(str, workflow.configfiles)) or "--config")
-
 # The rules call the `granmix` command. Where none is on PATH, use the one installed
 # next to the Python that runs Snakemake (`make demo` runs .venv/bin/snakemake without
 # activating the venv); one already on PATH (an activated or a conda environment) wins.
 shell.prefix(f'set -euo pipefail; export PATH="$PATH":{shlex.quote(os.path.dirname(sys.executable))}; ')
 
 
-include: "workflow/rules/scenes.smk"
-include: "workflow/rules/simulate.smk"
-include: "workflow/rules/analyse.smk"
-include: "workflow/rules/model.smk"
-include: "workflow/rules/figures.smk"
+# Three kinds of config file, told apart by their top-level keys, each with its schema:
+# a cost-accuracy study (`study:`, docs/accuracy.md; target `accuracy`), a calibration
+# (`fit:`, docs/calibration.md; target `calibrate`), or a parameter grid (the default).
+if "study" in config:
 
+    include: "workflow/rules/accuracy.smk"
 
-rule all:
-    default_target: True
-    input:
-        expand("results/{grid}/summary.csv", grid=GRID.name),
-        GRID.figure_files(),
+elif "fit" in config:
+
+    include: "workflow/rules/calibrate.smk"
+
+else:
+    # One schema, two doors: granmix.cases.load_grid checks the grid against
+    # workflow/schemas/grid.schema.yaml (the same check as `granmix cases GRID.yaml`) and
+    # resolves every case's scene through the scene schema, so an unknown key, a value
+    # out of range or a missing coefficient file stops the workflow here, before any job
+    # starts, with a message naming the file and the field.
+    GRID = load_grid(config, label=", ".join(map(str, workflow.configfiles)) or "--config")
+
+    include: "workflow/rules/scenes.smk"
+    include: "workflow/rules/simulate.smk"
+    include: "workflow/rules/analyse.smk"
+    include: "workflow/rules/model.smk"
+    include: "workflow/rules/figures.smk"
+
+    rule all:
+        default_target: True
+        input:
+            expand("results/{grid}/summary.csv", grid=GRID.name),
+            GRID.figure_files(),

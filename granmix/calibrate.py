@@ -204,6 +204,20 @@ def plan(cfg: Mapping[str, Any], *, throughput: float, jobs: int = 1) -> dict[st
     return {"runs": runs, "particle_steps": total, "largest_run": largest, "hours": total / (throughput * jobs) / 3600.0}
 
 
+def runtime_minutes(case: Case, attempt: int = 1) -> float:
+    """Scheduler wall-time estimate of one chute run, min.
+
+    Particles (bed plus frozen base) times steps over 5e6 particle-steps/s (5.5e6 per
+    CPU-second measured for the chute on one rank), a factor 2 of margin, 5 minutes of
+    start-up; ``attempt`` scales it for a resubmitted job.
+    """
+    from granmix.chute import derive as chute_derive
+
+    d = chute_derive(case.scene)
+    work = (sum(d["expected_particles"].values()) + d["base"]["n_x"] * d["base"]["n_y"]) * d["steps_total"]
+    return attempt * (2 * work / 5e6 / 60 + 5)
+
+
 def render_cases(cfg: Mapping[str, Any], workdir: str | Path, shard: tuple[int, int] = (0, 1),
                  only: Sequence[str] | None = None) -> list[Path]:
     """Write the run directory ``<workdir>/<case id>`` of every case (of a shard, or of ``only``), with ``case.json``."""

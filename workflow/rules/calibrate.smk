@@ -14,8 +14,7 @@
 # Run time for schedulers: particles x steps / 5e6 particle-steps/s (measured 5.5e6 per
 # CPU-second for the chute on one rank), a factor 2 of margin, 5 minutes of start-up.
 
-from granmix.calibrate import cases as calibration_cases, load_calibration
-from granmix.chute import derive as chute_derive
+from granmix.calibrate import cases as calibration_cases, load_calibration, runtime_minutes
 
 CALIBRATION_FILE = (
     None if "fit" in config else config.get("calibration", os.path.join(workflow.basedir, "workflow", "config", "calibration.yaml"))
@@ -26,12 +25,6 @@ CALIBRATION_CASES = {c.id: c for c in calibration_cases(CALIBRATION)}
 CALIBRATION_DIR = f"results/calibration/{CALIBRATION['name']}"
 
 
-def _calibration_runtime(wildcards, attempt):
-    d = chute_derive(CALIBRATION_CASES[wildcards.id].scene)
-    work = (sum(d["expected_particles"].values()) + d["base"]["n_x"] * d["base"]["n_y"]) * d["steps_total"]
-    return attempt * (2 * work / 5e6 / 60 + 5)
-
-
 rule calibrate_simulate:
     output:
         f"{CALIBRATION_DIR}/runs/{{id}}/run.json",
@@ -40,11 +33,15 @@ rule calibrate_simulate:
     threads: CALIBRATION["ranks"]
     resources:
         tasks=CALIBRATION["ranks"],
-        runtime=_calibration_runtime,
+        mpi="mpiexec",
+        runtime=lambda wildcards, attempt: runtime_minutes(CALIBRATION_CASES[wildcards.id], attempt),
     conda:
         "../envs/granmix.yaml"
+    params:
+        config=CALIBRATION_CONFIG,
+        runs=lambda wildcards, output: os.path.dirname(os.path.dirname(output[0])),
     shell:
-        "granmix calibrate run {CALIBRATION_CONFIG} -w {CALIBRATION_DIR}/runs --case {wildcards.id} > {log} 2>&1"
+        'granmix calibrate run {params.config} -w {params.runs} --case {wildcards.id} --mpi "{resources.mpi}" > {log} 2>&1'
 
 
 rule calibrate_measure:
@@ -57,8 +54,11 @@ rule calibrate_measure:
         f"{CALIBRATION_DIR}/logs/measure.log",
     conda:
         "../envs/granmix.yaml"
+    params:
+        config=CALIBRATION_CONFIG,
+        runs=lambda wildcards, output: os.path.join(os.path.dirname(output.bins), "runs"),
     shell:
-        "granmix calibrate measure {CALIBRATION_CONFIG} -w {CALIBRATION_DIR}/runs -o {output.bins} --costs {output.costs} > {log} 2>&1"
+        "granmix calibrate measure {params.config} -w {params.runs} -o {output.bins} --costs {output.costs} > {log} 2>&1"
 
 
 rule calibrate_fit:
@@ -72,8 +72,10 @@ rule calibrate_fit:
         f"{CALIBRATION_DIR}/logs/fit.log",
     conda:
         "../envs/granmix.yaml"
+    params:
+        config=CALIBRATION_CONFIG,
     shell:
-        "granmix calibrate fit {CALIBRATION_CONFIG} {input.bins} --costs {input.costs} -o {output.coefficients} "
+        "granmix calibrate fit {params.config} {input.bins} --costs {input.costs} -o {output.coefficients} "
         "--fits {output.fits} > {log} 2>&1"
 
 
@@ -87,11 +89,12 @@ rule calibrate_report:
     log:
         f"{CALIBRATION_DIR}/logs/report.log",
     params:
-        dir=f"{CALIBRATION_DIR}/report",
+        config=CALIBRATION_CONFIG,
+        dir=lambda wildcards, output: os.path.dirname(output.md),
     conda:
         "../envs/granmix.yaml"
     shell:
-        "granmix calibrate report {CALIBRATION_CONFIG} {input.bins} --costs {input.costs} -o {params.dir} > {log} 2>&1"
+        "granmix calibrate report {params.config} {input.bins} --costs {input.costs} -o {params.dir} > {log} 2>&1"
 
 
 rule calibrate:
