@@ -275,11 +275,10 @@ def resolve_coefficients(value: str, source: str) -> str:
     any working directory); anything else is a path, relative to the working directory.
     Returns the path; ConfigError when the file is missing or not a valid set.
     """
-    from granmix.coefficients import load_coefficients
+    from granmix.coefficients import load_coefficients, shipped_or_path
 
-    shipped = SHIPPED_COEFFICIENTS / f"{value}.yaml"
-    if "/" not in value and not Path(value).suffix and shipped.is_file():
-        path = str(shipped)
+    if shipped_or_path(value) != Path(value):
+        path = str(shipped_or_path(value))
     else:
         path = value
         if not Path(path).is_file():

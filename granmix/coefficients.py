@@ -345,13 +345,27 @@ class CoefficientSet:
         )
 
 
+#: Directory of the coefficient sets that ship with granmix.
+SHIPPED_DIR = Path(__file__).resolve().parent / "data" / "coefficients"
+
+
+def shipped_or_path(value: str | Path) -> Path:
+    """A shipped set's file when ``value`` is a bare name of one (``granmix-chute-v1``), else ``value``."""
+    text = str(value)
+    shipped = SHIPPED_DIR / f"{text}.yaml"
+    if "/" not in text and not Path(text).suffix and shipped.is_file():
+        return shipped
+    return Path(value)
+
+
 def load_coefficients(path: str | Path) -> CoefficientSet:
     """Read and validate a coefficient file.
 
     Parameters
     ----------
     path : str or Path
-        YAML file in the format of ``docs/coefficients.md``.
+        YAML file in the format of ``docs/coefficients.md``, or the bare name of a set
+        that ships with granmix (``granmix/data/coefficients/<name>.yaml``).
 
     Returns
     -------
@@ -364,11 +378,12 @@ def load_coefficients(path: str | Path) -> CoefficientSet:
     """
     import yaml
 
-    p = Path(path)
+    p = shipped_or_path(path)
     try:
         text = p.read_text()
     except OSError as err:
-        raise ConfigError(f"{p}: cannot read coefficient file ({err.strerror})") from err
+        shipped = ", ".join(sorted(q.stem for q in SHIPPED_DIR.glob("*.yaml"))) or "none"
+        raise ConfigError(f"{p}: cannot read coefficient file ({err.strerror}); shipped sets: {shipped}") from err
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as err:
