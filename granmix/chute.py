@@ -46,7 +46,7 @@ from typing import Any
 
 from granmix.config import (
     MAX_MASS_RATIO,
-    MIN_STEPS_PER_COLLISION,
+    check_run,
     deep_merge,
     load_schema,
     read_yaml,
@@ -55,7 +55,7 @@ from granmix.config import (
 )
 from granmix.contacts import type_matrix
 from granmix.errors import ConfigError
-from granmix.scenes import _write_atomic, liggghts_primes, mass_fraction_large, render_input, sphere_mass
+from granmix.scenes import _write_atomic, engine_block, liggghts_primes, mass_fraction_large, render_input, sphere_mass
 
 #: Dump columns the calibration reads: positions and the two velocity components of
 #: the flow plane (x down the slope, z normal to the base).
@@ -110,22 +110,8 @@ def load_chute(
 
 def check_chute(scene: Mapping[str, Any], *, source: str) -> None:
     """Checks that involve more than one field; raise :class:`ConfigError` on failure."""
-    sp, geo, con, run = (scene[k] for k in ("species", "geometry", "contacts", "run"))
-    n = run["steps_per_collision"]
-    if n < MIN_STEPS_PER_COLLISION:
-        raise ConfigError(
-            f"{source}: run.steps_per_collision = {n}: dt = t_c/{n} is coarser than the safety limit "
-            f"t_c/{MIN_STEPS_PER_COLLISION} (see granmix.config); use run.steps_per_collision >= {MIN_STEPS_PER_COLLISION}"
-        )
-    dt = con["t_c"] / n
-    for name in ("dump_interval", "restart_interval", "thermo_interval"):
-        if run[name] < dt:
-            raise ConfigError(f"{source}: run.{name} = {run[name]!r} s is shorter than the time step {dt:.4g} s")
-    if run["dump_interval"] > run["duration"]:
-        raise ConfigError(
-            f"{source}: run.dump_interval = {run['dump_interval']!r} s exceeds run.duration = {run['duration']!r} s: "
-            "the run would write no particle dump"
-        )
+    sp, geo = scene["species"], scene["geometry"]
+    check_run(scene, source=source)
     ratio = sp["R_rho"] * sp["R_d"] ** 3
     if max(ratio, 1.0 / ratio) > MAX_MASS_RATIO * (1.0 + 1e-9):
         raise ConfigError(
@@ -173,11 +159,7 @@ def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
     for s in species:
         # One particle template per species, in the shape of the heap scenes' derived block.
         s["templates"] = [{"radius": s["radius"], "mass_fraction": s["mass_fraction"]}]
-    dt = con["t_c"] / run["steps_per_collision"]
-    steps_total = math.ceil(run["duration"] / dt - 1e-9)
-
-    def every(interval: float) -> int:
-        return max(1, round(interval / dt))
+    engine = engine_block(scene, species)
 
     d_b = geo["base_diameter"] * d_s
     n_x = math.floor(geo["length"] * d_l / d_b + 1e-9)
@@ -191,30 +173,13 @@ def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
     z_hi_fill = z_lo_fill + fill_height
     box_hi_z = z_hi_fill + d_l
     theta = math.radians(geo["angle"])
-    masses = [sphere_mass(s["diameter"], s["density"]) for s in species]
-    matrix = type_matrix(masses, t_c=con["t_c"], restitution=con["restitution"], kt_over_kn=con["kt_over_kn"])
-    wall_type = 3
-    friction = [
-        [con["friction_wall"] if (i == wall_type - 1 or j == wall_type - 1) else con["friction"] for j in range(3)]
-        for i in range(3)
-    ]
     v_s, v_l = (math.pi / 6.0 * s["diameter"] ** 3 for s in species)
     return {
         "template": "chute.liggghts.j2",
         "kind": "chute",
         "types": {str(s["type"]): {"species": s["species"], "diameter": s["diameter"], "density": s["density"]} for s in species},
         "species": species,
-        "wall_type": wall_type,
-        "n_types": 3,
-        "masses": masses,
-        "contacts": [[vars(c) for c in row] for row in matrix],
-        "friction": friction,
-        "dt": dt,
-        "steps_total": steps_total,
-        "dump_every": every(run["dump_interval"]),
-        "dump_interval": every(run["dump_interval"]) * dt,
-        "restart_every": every(run["restart_interval"]),
-        "thermo_every": every(run["thermo_interval"]),
+        **engine,
         # The runner's insertion check: one insertion at the first step, no feed rate.
         "insert_every": 1,
         "feed_mass_rate": 0.0,

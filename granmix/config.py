@@ -263,41 +263,19 @@ def check_scene(scene: Mapping[str, Any], *, source: str) -> None:
     source : str
         File name or label for the message.
     """
-    from granmix.geometry import feed_region_height, heap_geometry, required_height
+    from granmix.geometry import feed_region_height, required_height, scene_layout
 
     sp, geo, feed, con, run = (scene[k] for k in ("species", "geometry", "feed", "contacts", "run"))
     d_l = sp["R_d"] * sp["d_s"]
     d_max = max(d_l, sp["d_s"]) * (1.0 + sp["size_spread"])
-    n = run["steps_per_collision"]
-    if n < MIN_STABLE_STEPS_PER_COLLISION:
-        raise ConfigError(
-            f"{source}: run.steps_per_collision = {n}: dt = t_c/{n} is unstable: dt = t_c/8 exceeded the overlap "
-            f"limit in the stability battery (docs/stability.md: overlaps of 14.1 % of the smallest diameter "
-            f"between particles and 19.2 % against a wall, 10 % allowed; at t_c = 5e-5 s particles thrown at "
-            f"8.6 times their free-fall speed), and from t_c/5 on LIGGGHTS lost particles; "
-            f"use run.steps_per_collision >= {MIN_STEPS_PER_COLLISION}"
-        )
-    if n < MIN_STEPS_PER_COLLISION:
-        raise ConfigError(
-            f"{source}: run.steps_per_collision = {n}: dt = t_c/{n} is coarser than the safety limit "
-            f"t_c/{MIN_STEPS_PER_COLLISION}: in LIGGGHTS a binary collision then lasts more than 5 % shorter than t_c "
-            f"and its restitution is off by up to 30 % (docs/stability.md); use run.steps_per_collision >= {MIN_STEPS_PER_COLLISION}"
-        )
     min_gap = MIN_GAP_IN_LARGE_DIAMETERS * d_max
     if geo["gap"] < min_gap:
         raise ConfigError(
             f"{source}: geometry.gap = {geo['gap']!r} m cannot hold the large particles: it must be at least "
             f"{MIN_GAP_IN_LARGE_DIAMETERS:g} largest diameters = {min_gap:.4g} m (largest diameter {d_max:.4g} m)"
         )
-    dt = con["t_c"] / n
-    for field in ("dump_interval", "restart_interval", "thermo_interval"):
-        if run[field] < dt:
-            raise ConfigError(f"{source}: run.{field} = {run[field]!r} s is shorter than the time step {dt:.4g} s")
-    if run["dump_interval"] > run["duration"]:
-        raise ConfigError(
-            f"{source}: run.dump_interval = {run['dump_interval']!r} s exceeds run.duration = {run['duration']!r} s: "
-            "the run would write no particle dump"
-        )
+    check_run(scene, source=source)
+    dt = con["t_c"] / run["steps_per_collision"]
     if feed["insert_interval"] < dt:
         raise ConfigError(f"{source}: feed.insert_interval = {feed['insert_interval']!r} s is shorter than the time step {dt:.4g} s")
     if geo["feed_length"] < 3.0 * d_max or geo["feed_length"] > 0.5 * geo["width"]:
@@ -317,17 +295,7 @@ def check_scene(scene: Mapping[str, Any], *, source: str) -> None:
             f"{MAX_FEED_REGION_FILL:.0%} can be placed without overlaps; lengthen geometry.feed_length, "
             "raise feed.inlet_speed or shorten feed.insert_interval"
         )
-    layout = heap_geometry(
-        width=geo["width"],
-        gap=geo["gap"],
-        angle_deg=geo["bottom_angle"],
-        feed_length=geo["feed_length"],
-        height=geo["height"],
-        q=feed["q"],
-        duration=run["duration"],
-        d_max=d_max,
-        feed_height=feed_height,
-    )
+    layout = scene_layout(scene, d_max)
     if geo["height"] is not None and geo["height"] < required_height(layout):
         raise ConfigError(
             f"{source}: geometry.height = {geo['height']!r} m is too low: the feed region above the final heap "
@@ -363,4 +331,38 @@ def check_scene(scene: Mapping[str, Any], *, source: str) -> None:
                 f"contacts.t_c <= {t_c_max:.3g} s keeps overlaps within it"
             ),
             stacklevel=3,
+        )
+
+
+def check_run(scene: Mapping[str, Any], *, source: str) -> None:
+    """Checks of the ``run`` block shared by every scene kind (heap, chute).
+
+    The time step against the stability and accuracy limits, and the output intervals
+    against the time step and the duration; :class:`ConfigError` on failure.
+    """
+    con, run = scene["contacts"], scene["run"]
+    n = run["steps_per_collision"]
+    if n < MIN_STABLE_STEPS_PER_COLLISION:
+        raise ConfigError(
+            f"{source}: run.steps_per_collision = {n}: dt = t_c/{n} is unstable: dt = t_c/8 exceeded the overlap "
+            f"limit in the stability battery (docs/stability.md: overlaps of 14.1 % of the smallest diameter "
+            f"between particles and 19.2 % against a wall, 10 % allowed; at t_c = 5e-5 s particles thrown at "
+            f"8.6 times their free-fall speed), and from t_c/5 on LIGGGHTS lost particles; "
+            f"use run.steps_per_collision >= {MIN_STEPS_PER_COLLISION}"
+        )
+    if n < MIN_STEPS_PER_COLLISION:
+        raise ConfigError(
+            f"{source}: run.steps_per_collision = {n}: dt = t_c/{n} is coarser than the safety limit "
+            f"t_c/{MIN_STEPS_PER_COLLISION}: in LIGGGHTS a binary collision then lasts more than 5 % shorter than t_c "
+            f"and its restitution is off by up to 30 % (docs/stability.md), and at t_c/10 the demo heap's bed never came "
+            f"to rest (docs/accuracy.md); use run.steps_per_collision >= {MIN_STEPS_PER_COLLISION}"
+        )
+    dt = con["t_c"] / n
+    for field in ("dump_interval", "restart_interval", "thermo_interval"):
+        if run[field] < dt:
+            raise ConfigError(f"{source}: run.{field} = {run[field]!r} s is shorter than the time step {dt:.4g} s")
+    if run["dump_interval"] > run["duration"]:
+        raise ConfigError(
+            f"{source}: run.dump_interval = {run['dump_interval']!r} s exceeds run.duration = {run['duration']!r} s: "
+            "the run would write no particle dump"
         )

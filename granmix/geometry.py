@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 GRAVITY = 9.81
 """Gravitational acceleration, m/s^2 (vertical, pointing to -z)."""
@@ -138,6 +140,22 @@ def heap_geometry(
         feed_lo=(0.0, 0.0, feed_z0),
         feed_hi=(feed_length, gap, feed_z0 + feed_height),
         heap_rise=heap_rise,
+    )
+
+
+def scene_layout(scene: Mapping[str, Any], d_max: float) -> HeapGeometry:
+    """:func:`heap_geometry` of a resolved heap scene whose largest diameter is ``d_max`` (m)."""
+    geo, feed = scene["geometry"], scene["feed"]
+    return heap_geometry(
+        width=geo["width"],
+        gap=geo["gap"],
+        angle_deg=geo["bottom_angle"],
+        feed_length=geo["feed_length"],
+        height=geo["height"],
+        q=feed["q"],
+        duration=scene["run"]["duration"],
+        d_max=d_max,
+        feed_height=feed_region_height(feed["inlet_speed"], feed["insert_interval"], d_max),
     )
 
 

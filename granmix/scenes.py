@@ -19,7 +19,7 @@ from typing import Any
 from granmix.config import PACKAGE_DIR, load_scene
 from granmix.contacts import type_matrix
 from granmix.errors import ConfigError
-from granmix.geometry import feed_region_height, heap_geometry, write_bottom_stl
+from granmix.geometry import scene_layout, write_bottom_stl
 
 #: Dump columns the analysis reads (see docs/run-directory.md).
 DUMP_COLUMNS: tuple[str, ...] = ("id", "type", "x", "y", "z", "vx", "vz")
@@ -100,6 +100,53 @@ def _species(scene: Mapping[str, Any]) -> list[dict[str, Any]]:
     return present
 
 
+def engine_block(scene: Mapping[str, Any], species: list[dict[str, Any]]) -> dict[str, Any]:
+    """Time stepping, output intervals and contact tables, the same for every scene kind.
+
+    Parameters
+    ----------
+    scene : mapping
+        A resolved scene with ``contacts`` and ``run`` blocks.
+    species : list of dict
+        The particle types present, in LIGGGHTS type order, each with ``diameter`` (m)
+        and ``density`` (kg/m^3); the walls get the next type.
+
+    Returns
+    -------
+    dict
+        ``dt`` (s), ``steps_total``, the dump, restart and thermo intervals in steps,
+        ``dump_interval`` (s), ``n_types``, ``wall_type``, ``masses`` (kg), the contact
+        matrix and the friction matrix.
+    """
+    con, run = scene["contacts"], scene["run"]
+    dt = con["t_c"] / run["steps_per_collision"]
+
+    def every(interval: float) -> int:
+        return max(1, round(interval / dt))
+
+    masses = [sphere_mass(s["diameter"], s["density"]) for s in species]
+    matrix = type_matrix(masses, t_c=con["t_c"], restitution=con["restitution"], kt_over_kn=con["kt_over_kn"])
+    n_types = len(species) + 1
+    wall_type = n_types
+    friction = [
+        [con["friction_wall"] if (i == wall_type - 1 or j == wall_type - 1) else con["friction"] for j in range(n_types)]
+        for i in range(n_types)
+    ]
+    return {
+        "wall_type": wall_type,
+        "n_types": n_types,
+        "masses": masses,
+        "contacts": [[vars(c) for c in row] for row in matrix],
+        "friction": friction,
+        "dt": dt,
+        "steps_total": math.ceil(run["duration"] / dt - 1e-9),
+        "dump_every": every(run["dump_interval"]),
+        "dump_interval": every(run["dump_interval"]) * dt,
+        "restart_every": every(run["restart_interval"]),
+        "thermo_every": every(run["thermo_interval"]),
+    }
+
+
 def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
     """Every number a heap scene's LIGGGHTS input needs.
 
@@ -117,32 +164,10 @@ def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
     sp, geo, feed, con, run = (scene[k] for k in ("species", "geometry", "feed", "contacts", "run"))
     species = _species(scene)
     d_max = max(t["radius"] for s in species for t in s["templates"]) * 2.0
-    dt = con["t_c"] / run["steps_per_collision"]
-    steps_total = math.ceil(run["duration"] / dt - 1e-9)
+    engine = engine_block(scene, species)
+    dt = engine["dt"]
 
-    def every(interval: float) -> int:
-        return max(1, round(interval / dt))
-
-    feed_height = feed_region_height(feed["inlet_speed"], feed["insert_interval"], d_max)
-    layout = heap_geometry(
-        width=geo["width"],
-        gap=geo["gap"],
-        angle_deg=geo["bottom_angle"],
-        feed_length=geo["feed_length"],
-        height=geo["height"],
-        q=feed["q"],
-        duration=run["duration"],
-        d_max=d_max,
-        feed_height=feed_height,
-    )
-    masses = [sphere_mass(s["diameter"], s["density"]) for s in species]
-    matrix = type_matrix(masses, t_c=con["t_c"], restitution=con["restitution"], kt_over_kn=con["kt_over_kn"])
-    n_types = len(species) + 1
-    wall_type = n_types
-    friction = [
-        [con["friction_wall"] if (i == wall_type - 1 or j == wall_type - 1) else con["friction"] for j in range(n_types)]
-        for i in range(n_types)
-    ]
+    layout = scene_layout(scene, d_max)
     solid_rate = feed["packing_fraction"] * feed["q"] * geo["gap"]
     mean_density = sum(s["volume_fraction"] * s["density"] for s in species)
     mass_rate = solid_rate * mean_density
@@ -152,18 +177,8 @@ def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
         "template": "heap.liggghts.j2",
         "types": {str(s["type"]): {"species": s["species"], "diameter": s["diameter"], "density": s["density"]} for s in species},
         "species": species,
-        "wall_type": wall_type,
-        "n_types": n_types,
-        "masses": masses,
-        "contacts": [[vars(c) for c in row] for row in matrix],
-        "friction": friction,
-        "dt": dt,
-        "steps_total": steps_total,
-        "dump_every": every(run["dump_interval"]),
-        "dump_interval": every(run["dump_interval"]) * dt,
-        "restart_every": every(run["restart_interval"]),
-        "thermo_every": every(run["thermo_interval"]),
-        "insert_every": every(feed["insert_interval"]),
+        **engine,
+        "insert_every": max(1, round(feed["insert_interval"] / dt)),
         "heap_length": geo["width"],
         "geometry": layout.as_dict(),
         "bottom": {"angle_deg": geo["bottom_angle"], "z_at_feed": layout.z_at_feed, "z_at_end": layout.z_at_end},
