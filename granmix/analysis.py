@@ -170,7 +170,8 @@ def load_scene(run_dir: str | os.PathLike[str]) -> SceneInfo:
 # --------------------------------------------------------------------------- binning helpers
 
 
-def _check_1d(name: str, a: np.ndarray, n: int | None = None) -> np.ndarray:
+def check_1d(name: str, a: np.ndarray, n: int | None = None) -> np.ndarray:
+    """``a`` as an (N,) array, of length ``n`` when given; AnalysisError otherwise."""
     a = np.asarray(a)
     if a.ndim != 1:
         raise AnalysisError(f"{name} must be an (N,) array, got shape {a.shape}")
@@ -248,9 +249,9 @@ def free_surface(x: np.ndarray, z: np.ndarray, volume: np.ndarray, edges: np.nda
     (P,) ndarray
         Surface height (m); NaN where a bin holds no dense column.
     """
-    x = _check_1d("x", x)
-    z = _check_1d("z", z, x.shape[0])
-    volume = _check_1d("volume", volume, x.shape[0])
+    x = check_1d("x", x)
+    z = check_1d("z", z, x.shape[0])
+    volume = check_1d("volume", volume, x.shape[0])
     if not slice_thickness > 0:
         raise AnalysisError(f"slice_thickness must be > 0 m, got {slice_thickness}")
     if not 0 < fraction < 1:
@@ -327,9 +328,9 @@ def flowing_layer_bottom(x: np.ndarray, z: np.ndarray, flowing: np.ndarray, edge
     (P,) ndarray
         Height (m), NaN where the bin has no flowing layer.
     """
-    x = _check_1d("x", x)
-    z = _check_1d("z", z, x.shape[0])
-    flowing = _check_1d("flowing", flowing, x.shape[0]).astype(bool)
+    x = check_1d("x", x)
+    z = check_1d("z", z, x.shape[0])
+    flowing = check_1d("flowing", flowing, x.shape[0]).astype(bool)
     if not 0 <= quantile < 1:
         raise AnalysisError(f"quantile must be in [0, 1), got {quantile}")
     idx = _bin_index(x, edges)
@@ -355,9 +356,9 @@ def deposition_steps(first_seen: np.ndarray, last_flowing: np.ndarray, steps: np
         The deposition step, or -1 where the particle is flowing in the last dump or
         was never seen.
     """
-    first_seen = _check_1d("first_seen", first_seen)
-    last_flowing = _check_1d("last_flowing", last_flowing, first_seen.shape[0])
-    steps = _check_1d("steps", steps)
+    first_seen = check_1d("first_seen", first_seen)
+    last_flowing = check_1d("last_flowing", last_flowing, first_seen.shape[0])
+    steps = check_1d("steps", steps)
     if steps.size == 0:
         raise AnalysisError("deposition steps need at least one dump step")
     if np.any(np.diff(steps) <= 0):
@@ -456,10 +457,10 @@ def deposit_profile(x: np.ndarray, is_large: np.ndarray, volume: np.ndarray, hea
     >>> p.c_l.round(3).tolist()
     [0.889, 1.0]
     """
-    x = _check_1d("x", x)
+    x = check_1d("x", x)
     n = x.shape[0]
-    is_large = _check_1d("is_large", is_large, n).astype(bool)
-    volume = _check_1d("volume", volume, n).astype(float)
+    is_large = check_1d("is_large", is_large, n).astype(bool)
+    volume = check_1d("volume", volume, n).astype(float)
     if np.any(~np.isfinite(volume)) or np.any(volume <= 0):
         raise AnalysisError("particle volumes must be finite and > 0 m^3")
     edges = bin_edges(heap_length, bins)
@@ -513,8 +514,8 @@ def centroid_offset(c_l: np.ndarray, x_centres: np.ndarray, heap_length: float) 
     >>> round(centroid_offset(np.full(20, 0.3), (np.arange(20) + 0.5) / 20, 1.0).xbar_l, 12)
     0.5
     """
-    c = _check_1d("c_l", c_l).astype(float)
-    xc = _check_1d("x_centres", x_centres, c.shape[0]).astype(float)
+    c = check_1d("c_l", c_l).astype(float)
+    xc = check_1d("x_centres", x_centres, c.shape[0]).astype(float)
     c = np.where(np.isfinite(c), c, 0.0)
     total = c.sum()
     if not total > 0:

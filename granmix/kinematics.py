@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from granmix.analysis import check_1d as _check_1d
 from granmix.errors import AnalysisError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -52,15 +53,6 @@ __all__ = [
     "frame_kinematics",
     "combine_kinematics",
 ]
-
-
-def _check_1d(name: str, a: np.ndarray, n: int | None = None) -> np.ndarray:
-    a = np.asarray(a)
-    if a.ndim != 1:
-        raise AnalysisError(f"{name} must be an (N,) array, got shape {a.shape}")
-    if n is not None and a.shape[0] != n:
-        raise AnalysisError(f"{name} must have length N = {n} like x, got {a.shape[0]}")
-    return a
 
 
 def fit_surface(x: np.ndarray, z: np.ndarray, volume: np.ndarray, edges: np.ndarray,
