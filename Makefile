@@ -11,7 +11,7 @@ STAMP := $(VENV)/.setup-stamp
 APT_PACKAGES := liggghts openmpi-bin libgl1 libegl1 libosmesa6 libxrender1
 CORES ?= 2
 
-.PHONY: setup system-packages demo test check golden bench clean
+.PHONY: setup system-packages demo test slurm-test check golden bench clean
 
 setup: system-packages $(STAMP)
 
@@ -34,8 +34,13 @@ $(STAMP): pyproject.toml
 demo: setup
 	$(BIN)/snakemake --cores $(CORES)
 
+# Type checks first (seconds), then the suite with the real engine.
 test: setup
+	$(BIN)/python -m mypy
 	$(BIN)/python -m pytest
+
+slurm-test: setup
+	$(BIN)/python -m pytest -m slurm
 
 check: setup
 	$(BIN)/python -m mypy

@@ -270,7 +270,9 @@ def offset_map(
     if mappable is not None:
         from matplotlib.ticker import MaxNLocator
 
-        cb = ax.figure.colorbar(mappable, ax=ax, ticks=MaxNLocator(9, symmetric=True))
+        # Ticks only inside [-lim, lim]: one beyond it would sit on the extension arrow.
+        ticks = [t for t in MaxNLocator(9, symmetric=True).tick_values(-lim, lim) if abs(t) <= lim * (1 + 1e-9)]
+        cb = ax.figure.colorbar(mappable, ax=ax, ticks=ticks)
         cb.set_label(r"offset $\bar x_l - 0.5$ (+: large rise to the end wall)")
     ax.legend(handles=handles, fontsize=8, loc="best", framealpha=0.85)
     return ax
