@@ -38,7 +38,6 @@ Examples
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -55,7 +54,7 @@ from granmix.config import (
 )
 from granmix.contacts import type_matrix
 from granmix.errors import ConfigError
-from granmix.scenes import _write_atomic, engine_block, liggghts_primes, mass_fraction_large, render_input, sphere_mass
+from granmix.scenes import engine_block, liggghts_primes, mass_fraction_large, sphere_mass, write_run_directory
 
 #: Dump columns the calibration reads: positions and the two velocity components of
 #: the flow plane (x down the slope, z normal to the base).
@@ -222,20 +221,5 @@ def render(source: str | Path | Mapping[str, Any], outdir: str | Path, overrides
     Path
         The run directory; run it with :func:`granmix.runner.run`.
     """
-    import yaml
-
     scene = load_chute(source, overrides)
-    derived = derive(scene)
-    out = Path(outdir)
-    scene_yaml = yaml.safe_dump(scene, sort_keys=False)
-    if (out / "scene.yaml").exists() and (out / "scene.yaml").read_text() != scene_yaml:
-        raise ConfigError(
-            f"{out}: the directory already holds a different scene (scene.yaml); choose another directory or remove it"
-        )
-    out.mkdir(parents=True, exist_ok=True)
-    for sub in ("post", "restart"):
-        (out / sub).mkdir(exist_ok=True)
-    _write_atomic(out / "in.liggghts", render_input(scene, derived))
-    _write_atomic(out / "scene.json", json.dumps({"scene": scene, "derived": derived}, indent=1))
-    _write_atomic(out / "scene.yaml", scene_yaml)
-    return out
+    return write_run_directory(outdir, scene, derive(scene))

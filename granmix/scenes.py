@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -266,14 +266,41 @@ def render(source: str | Path | Mapping[str, Any], outdir: str | Path, overrides
 
     scene = load_scene(source, overrides)
     derived = derive(scene)
+    return write_run_directory(
+        outdir, scene, derived, extra=lambda out: write_bottom_stl(heap_geometry_from(derived), out / "meshes" / "bottom.stl")
+    )
+
+
+def write_run_directory(
+    outdir: str | Path,
+    scene: Mapping[str, Any],
+    derived: Mapping[str, Any],
+    *,
+    extra: Callable[[Path], object] | None = None,
+) -> Path:
+    """Write a run directory (``docs/run-directory.md``) for any scene kind.
+
+    Parameters
+    ----------
+    outdir : str or Path
+        Directory to create. One that already holds a different scene is refused, so
+        a finished run is never silently overwritten.
+    scene, derived : mapping
+        The resolved scene and its derived block (``derived["template"]`` names the input).
+    extra : callable, optional
+        Writes the scene kind's own files (e.g. the heap's STL bottom) into the directory.
+    """
+    import yaml
+
     out = Path(outdir)
-    scene_yaml = yaml.safe_dump(scene, sort_keys=False)
+    scene_yaml = yaml.safe_dump(dict(scene), sort_keys=False)
     if (out / "scene.yaml").exists() and (out / "scene.yaml").read_text() != scene_yaml:
         raise ConfigError(
             f"{out}: the directory already holds a different scene (scene.yaml); choose another directory or remove it"
         )
     out.mkdir(parents=True, exist_ok=True)
-    write_bottom_stl(heap_geometry_from(derived), out / "meshes" / "bottom.stl")
+    if extra is not None:
+        extra(out)
     for sub in ("post", "restart"):
         (out / sub).mkdir(exist_ok=True)
     _write_atomic(out / "in.liggghts", render_input(scene, derived))
