@@ -105,6 +105,8 @@ class RunSpec:
     stop_time : float or None
         A time-step run compared at ``timestep.end_time`` is run only up to it (s); its
         scene, and so its box and feed, stay those of the full duration.
+    ranks : int or None
+        MPI ranks of this run when its heap sets them; None uses the study's.
     """
 
     id: str
@@ -116,6 +118,7 @@ class RunSpec:
     scene: dict[str, Any]
     study_only: bool
     stop_time: float | None = None
+    ranks: int | None = None
 
 
 @dataclass(frozen=True)
@@ -147,6 +150,10 @@ class Study:
                 return r
         raise ConfigError(f"{self.source}: study {self.name} has no run {run_id!r}; "
                           f"its runs are {', '.join(r.id for r in self.runs)}")
+
+    def run_ranks(self, run_id: str) -> int:
+        """MPI ranks of the run with this id (its heap's, else the study's)."""
+        return self.run(run_id).ranks or self.ranks
 
     def reference_run(self, point: str) -> RunSpec:
         """The point's reference run (study overrides, first heap, reference N)."""
@@ -274,6 +281,19 @@ def load_study(source: str | Path | Mapping[str, Any], *, label: str | None = No
     heaps = [(h["name"], h.get("overrides") or {}) for h in sc["heaps"]]
     if len({h for h, _ in heaps}) != len(heaps):
         raise ConfigError(f"{where}: scale.heaps: heap names must differ")
+    heap_points: dict[str, tuple[str, ...]] = {}
+    heap_ranks: dict[str, int | None] = {}
+    for i, h in enumerate(sc["heaps"]):
+        at = f"{where}: scale.heaps[{i}] ({h['name']})"
+        chosen = _names(h["points"], points, f"{at}.points") if "points" in h else s_points
+        outside = [p for p in chosen if p not in s_points]
+        if outside:
+            raise ConfigError(f"{at}.points: {outside} are not in scale.points {list(s_points)}")
+        if i == 0 and set(chosen) != set(s_points):
+            raise ConfigError(f"{at}.points: the first heap is every point's reference and must run all of "
+                              f"scale.points {list(s_points)}; got {list(chosen)}")
+        heap_points[h["name"]] = chosen
+        heap_ranks[h["name"]] = int(h["ranks"]) if "ranks" in h else None
 
     specs: dict[str, RunSpec] = {}
     wanted: dict[tuple[str, str, int | None], set[str]] = {}
@@ -285,7 +305,8 @@ def load_study(source: str | Path | Mapping[str, Any], *, label: str | None = No
             wanted.setdefault((p, heaps[0][0], int(n)), set()).add("timestep")
     for p in s_points:
         for h, _ in heaps:
-            wanted.setdefault((p, h, None), set()).add("scale")
+            if p in heap_points[h]:
+                wanted.setdefault((p, h, None), set()).add("scale")
     heap_over = dict(heaps)
     for (p, h, n), axes in wanted.items():
         over = deep_merge(deep_merge(base, heap_over[h]), nest(points[p]))
@@ -301,10 +322,11 @@ def load_study(source: str | Path | Mapping[str, Any], *, label: str | None = No
                                   f"different scene; give the heaps different widths")
             specs[rid] = RunSpec(rid, old.point, old.heap, old.steps_per_collision,
                                  tuple(a for a in AXES if a in set(old.axes) | axes), old.overrides, old.scene,
-                                 old.study_only)
+                                 old.study_only, ranks=old.ranks)
             continue
         specs[rid] = RunSpec(rid, p, h, int(scene["run"]["steps_per_collision"]),
-                             tuple(a for a in AXES if a in axes), over, scene, study_only)
+                             tuple(a for a in AXES if a in axes), over, scene, study_only,
+                             ranks=heap_ranks[h])
     stop = ts.get("end_time")
     ref_n = {r.steps_per_collision for r in specs.values() if "duration" in r.axes or "scale" in r.axes}
     if stop is not None:
@@ -445,7 +467,7 @@ def simulate(study: Study, run: str, *, root: str | Path = "results", ranks: int
     earlier_path = out / COST_SEGMENTS
     earlier = json.loads(earlier_path.read_text()) if earlier_path.exists() else []
     try:
-        info = run_engine(out, ranks=ranks or study.ranks, mpi=mpi or study.mpi, progress=progress)
+        info = run_engine(out, ranks=ranks or study.run_ranks(run), mpi=mpi or study.mpi, progress=progress)
     except BaseException:
         # An interrupted segment's CPU time is kept for the run that resumes it.
         earlier.append({"cpu_s": used(), "source": "interrupted segment (launcher's children)"})

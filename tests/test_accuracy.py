@@ -56,6 +56,30 @@ def test_load_study_runs_and_axes():
     assert s.run_dir(ref.id) == Path("results/acc-test/runs") / ref.id
 
 
+def test_heap_points_and_ranks():
+    heaps = [{"name": "small"},
+             {"name": "wide", "overrides": {"geometry": {"width": 0.1}}, "points": ["mixed"], "ranks": 2}]
+    s = study(scale={"points": ["rising", "mixed"], "heaps": heaps})
+    on_scale = {(r.point, r.heap) for r in s.runs if "scale" in r.axes}
+    assert on_scale == {("rising", "small"), ("mixed", "small"), ("mixed", "wide")}
+    wide = [r for r in s.runs if r.heap == "wide"][0]
+    assert s.run_ranks(wide.id) == 2 and wide.ranks == 2
+    assert s.run_ranks(s.reference_run("mixed").id) == s.ranks == 1
+
+
+@pytest.mark.parametrize("points, heaps, message", [
+    (["rising", "mixed"], [{"name": "small", "points": ["mixed"]}, {"name": "wide", "overrides": {"geometry": {"width": 0.1}}}],
+     r"first heap is every point's reference"),
+    (["mixed"], [{"name": "small"}, {"name": "wide", "overrides": {"geometry": {"width": 0.1}}, "points": ["rising"]}],
+     r"scale.heaps\[1\] \(wide\).points: \['rising'\] are not in scale.points"),
+    (["mixed"], [{"name": "small"}, {"name": "wide", "points": ["nope"]}], "point 'nope' is not one of"),
+    (["mixed"], [{"name": "small"}, {"name": "wide", "ranks": 0}], "ranks"),
+])
+def test_heap_points_refused(points, heaps, message):
+    with pytest.raises(ConfigError, match=message):
+        study(scale={"points": points, "heaps": heaps})
+
+
 def test_repository_study_configs_load():
     for name in ("accuracy.yaml", "accuracy-cluster.yaml"):
         s = acc.load_study(REPO / "workflow" / "config" / name)

@@ -196,6 +196,8 @@ def test_cases_have_stable_ids_and_the_planned_count() -> None:
 def test_shipped_configurations_are_valid(name: str) -> None:
     cfg = load_calibration(REPO / "workflow" / "config" / name)
     assert len(cases(cfg)) > 0
+    # Two 1-rank runs side by side: Open MPI's default binding would put both on core 0.
+    assert "--bind-to none" in cfg["mpi"]
 
 
 def test_shipped_set_loads_and_refits_from_its_bins_table() -> None:

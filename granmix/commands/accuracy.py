@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
 
         print(f"study {study.name}: {len(study.runs)} runs, reference N = {study.reference_steps}")
         for r in study.runs:
-            c = estimate_cost(r.scene, study.ranks)
+            c = estimate_cost(r.scene, study.run_ranks(r.id))
             flag = "  study only (N below the validation limit)" if r.study_only else ""
             if r.stop_time is not None:
                 flag += f"  stops at {r.stop_time:g} s (compared there)"

@@ -34,12 +34,12 @@ if "study" in config:
             cost=f"{_ACC_ROOT}/runs/{{run}}/cost.json",
         log:
             f"{_ACC_ROOT}/logs/simulate/{{run}}.log",
-        threads: ACCURACY.ranks
+        threads: lambda wildcards: ACCURACY.run_ranks(wildcards.run)
         resources:
-            tasks=ACCURACY.ranks,
+            tasks=lambda wildcards: ACCURACY.run_ranks(wildcards.run),
             mpi=ACCURACY.mpi,
-            runtime=lambda wildcards, attempt: estimate_cost(ACCURACY.run(wildcards.run).scene, ACCURACY.ranks, attempt).runtime_min,
-            mem_mb=lambda wildcards: estimate_cost(ACCURACY.run(wildcards.run).scene, ACCURACY.ranks).mem_mb,
+            runtime=lambda wildcards, attempt: estimate_cost(ACCURACY.run(wildcards.run).scene, ACCURACY.run_ranks(wildcards.run), attempt).runtime_min,
+            mem_mb=lambda wildcards: estimate_cost(ACCURACY.run(wildcards.run).scene, ACCURACY.run_ranks(wildcards.run)).mem_mb,
         params:
             study=_ACC_STUDY,
         conda:

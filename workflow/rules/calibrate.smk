@@ -33,7 +33,7 @@ rule calibrate_simulate:
     threads: CALIBRATION["ranks"]
     resources:
         tasks=CALIBRATION["ranks"],
-        mpi="mpiexec",
+        mpi=CALIBRATION["mpi"],
         runtime=lambda wildcards, attempt: runtime_minutes(CALIBRATION_CASES[wildcards.id], attempt),
     conda:
         "../envs/granmix.yaml"

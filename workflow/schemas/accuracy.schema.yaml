@@ -152,3 +152,12 @@ properties:
               type: object
               description: "Scene fields of this heap on top of the study's, e.g. {geometry: {width: 0.2}}."
               default: {}
+            points:
+              description: >
+                The points run in this heap (a subset of scale.points; default all of them).
+                The first heap, the points' reference, runs every point.
+              $ref: "#/$defs/point_names"
+            ranks:
+              type: integer
+              description: MPI ranks of this heap's runs (default the study's ranks).
+              minimum: 1

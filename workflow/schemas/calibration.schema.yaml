@@ -147,3 +147,12 @@ properties:
     description: MPI ranks per LIGGGHTS run.
     minimum: 1
     default: 1
+  mpi:
+    type: string
+    description: >-
+      MPI launcher of the workflow's chute runs (may carry options). Open MPI's mpiexec
+      binds the single rank of every launch to the first core, so two 1-rank runs side
+      by side would share one core; --bind-to none leaves the placement to the kernel.
+      The SLURM profile replaces it with srun.
+    minLength: 1
+    default: mpiexec --bind-to none

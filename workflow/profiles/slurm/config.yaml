@@ -52,8 +52,10 @@ set-resources:
     # i.e. tasks x tasks CPUs (on a 2-CPU node a 2-rank job would wait forever for a
     # second node). One CPU per task (rank) is what LIGGGHTS uses.
     cpus_per_task: 1
-  # The accuracy study's runs (workflow/rules/accuracy.smk) launch the same way.
+  # The accuracy study's and the calibration's runs (workflow/rules/accuracy.smk,
+  # calibrate.smk) launch the same way.
   accuracy_simulate: *mpi_job
+  calibrate_simulate: *mpi_job
 
 # The plugin follows its jobs with `sacct`, which needs the cluster's accounting
 # database (slurmdbd). On a cluster without one, sacct answers "Slurm accounting
