@@ -37,14 +37,19 @@ _LABEL_RRHO = r"density ratio $R_\rho = \rho_l/\rho_s$"
 _LABEL_RD = r"size ratio $R_d = d_l/d_s$"
 
 
-def _log_ratio_axis(ax: Axes) -> None:
-    """Log-scaled R_rho axis with plain-number tick labels."""
+def _log_ratio_axis(ax: Axes, lo: float, hi: float) -> None:
+    """Log-scaled R_rho axis over ``[lo, hi]`` with plain-number tick labels.
+
+    Within a decade the 1-2-5 ticks would leave one or two labels (1 and 2 on 1 to 4),
+    so a narrower axis also labels 1.5, 3, 4, 6 and 8 of each decade.
+    """
     from matplotlib.ticker import FuncFormatter, LogLocator
 
     ax.set_xscale("log")
-    fmt = FuncFormatter(lambda v, _pos: f"{v:g}")
-    ax.xaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
-    ax.xaxis.set_major_formatter(fmt)
+    ax.set_xlim(lo, hi)
+    subs = (1.0, 2.0, 5.0) if hi / lo >= 10.0 else (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0)
+    ax.xaxis.set_major_locator(LogLocator(base=10.0, subs=subs))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
     ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _pos: ""))
 
 
@@ -125,8 +130,7 @@ def equilibrium_map(
     # boundaries of the uni-directional regions: c_eq = 0 (C_1 = 0) and c_eq = 1 (C_1 + C_2 = 0)
     ax.contour(RR, RD, C1, levels=[0.0], colors="#b2182b", linewidths=1.6)
     ax.contour(RR, RD, C1 + C2, levels=[0.0], colors="#2166ac", linewidths=1.6)
-    _log_ratio_axis(ax)
-    ax.set_xlim(*rr_rng)
+    _log_ratio_axis(ax, *rr_rng)
     ax.set_ylim(*rd_rng)
     ax.set_xlabel(_LABEL_RRHO)
     ax.set_ylabel(_LABEL_RD)
@@ -260,8 +264,7 @@ def offset_map(
         handles.append(Line2D([], [], color="k", lw=1.8, label=rf"model $c_{{l,eq}} = {float(c_feed):g}$ ({coefficients.name})"))
     elif coefficients is None:
         handles.append(Line2D([], [], color="none", label="no coefficient set configured"))
-    _log_ratio_axis(ax)
-    ax.set_xlim(*x_rng)
+    _log_ratio_axis(ax, *x_rng)
     ax.set_ylim(*y_rng)
     ax.set_xlabel(_LABEL_RRHO)
     ax.set_ylabel(_LABEL_RD)
@@ -323,7 +326,8 @@ def concentration_profiles(
     ax.set_xlabel(r"streamwise position $x/L$")
     ax.set_ylabel(r"deposited concentration $c_{l,p}$")
     if title is not None:
-        ax.set_title(title, fontsize=10)
+        # pad: clear of the centroid markers drawn just above the axes
+        ax.set_title(title, fontsize=10, pad=10)
     ax.legend(fontsize=8, title=r"dashed: centroid $\bar x_l$", title_fontsize=8)
     return ax
 

@@ -43,6 +43,17 @@ def test_equilibrium_map_png_and_pdf(tmp_path):
     assert pdf.read_bytes()[:4] == b"%PDF"
 
 
+@pytest.mark.parametrize("rng, labels", [((1.0, 4.0), ["1", "1.5", "2", "3", "4"]),
+                                          ((0.1, 10.0), ["0.1", "0.2", "0.5", "1", "2", "5", "10"])])
+def test_ratio_axis_labels_within_its_range(rng, labels):
+    ax = plots.equilibrium_map(synthetic(), R_rho_range=rng)
+    ax.figure.canvas.draw()
+    lo, hi = ax.get_xlim()
+    shown = [t.get_text() for t, v in zip(ax.get_xticklabels(), ax.get_xticks()) if lo <= v <= hi]
+    assert shown == labels
+    plt.close(ax.figure)
+
+
 def test_offset_map_from_a_model_grid_is_centred_on_zero():
     RR, RD = np.meshgrid(np.geomspace(0.5, 4, 6), np.linspace(1.2, 2.5, 5))
     off = 0.1 * np.log(RD) - 0.05 * np.log(RR)
