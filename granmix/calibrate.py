@@ -93,6 +93,12 @@ def load_calibration(source: str | Path | Mapping[str, Any]) -> dict[str, Any]:
         if any(b <= a for a, b in zip(vals, vals[1:])):
             raise ConfigError(f"{label}: fit.{axis} = {vals}: must be strictly increasing")
     grid = {(float(a), float(b)) for a in cfg["fit"]["R_d"] for b in cfg["fit"]["R_rho"]}
+    for pt in cfg["fit"].get("exclude", []):
+        if tuple(map(float, pt)) not in grid:
+            raise ConfigError(f"{label}: fit.exclude point {pt} is not on the grid R_d {cfg['fit']['R_d']} x "
+                              f"R_rho {cfg['fit']['R_rho']}")
+    if len(grid) - len({tuple(map(float, pt)) for pt in cfg["fit"].get("exclude", [])}) < 1:
+        raise ConfigError(f"{label}: fit.exclude leaves no grid point to fit")
     for pt in cfg["held_out"]:
         if tuple(map(float, pt)) in grid:
             raise ConfigError(f"{label}: held_out point {pt} is on the fit grid; a held-out point must not be fitted")
@@ -149,15 +155,20 @@ def case_id(scene: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:10]
 
 
+def fit_points(cfg: Mapping[str, Any]) -> list[tuple[Any, Any]]:
+    """The fitted ``(R_d, R_rho)`` points: the grid's rectangle without ``fit.exclude``."""
+    out = {tuple(map(float, pt)) for pt in cfg["fit"].get("exclude", [])}
+    return [(a, b) for a in cfg["fit"]["R_d"] for b in cfg["fit"]["R_rho"] if (float(a), float(b)) not in out]
+
+
 def cases(cfg: Mapping[str, Any]) -> list[Case]:
     """Every chute run of a calibration, fit grid first, then held-out points, then repeats."""
     from granmix.chute import load_chute
 
     wanted: list[tuple[str, float, float, float, int]] = []
-    for R_d in cfg["fit"]["R_d"]:
-        for R_rho in cfg["fit"]["R_rho"]:
-            for seed in cfg["seeds"]:
-                wanted += [("fit", R_d, R_rho, c, seed) for c in cfg["c_l"]]
+    for R_d, R_rho in fit_points(cfg):
+        for seed in cfg["seeds"]:
+            wanted += [("fit", R_d, R_rho, c, seed) for c in cfg["c_l"]]
     for R_d, R_rho in cfg["held_out"]:
         wanted += [("held_out", R_d, R_rho, c, cfg["seeds"][0]) for c in cfg["c_l"]]
     for R_d, R_rho in cfg["seed_repeat"].get("points", []):
@@ -960,10 +971,13 @@ def build_set(cfg: Mapping[str, Any], result: Mapping[str, Any], *, config_name:
     s1, s2 = result["surfaces"]
     sel = result["selected"]
     fitsel = sel[sel["role"] == "fit"]
+    # A grid without its excluded corner is valid only up to the largest fitted mass ratio.
+    heaviest = max(float(b) * float(a) ** 3 for a, b in fit_points(cfg)) if cfg["fit"].get("exclude") else float("inf")
     validity = Validity(
         (float(min(cfg["fit"]["R_d"])), float(max(cfg["fit"]["R_d"]))),
         (float(min(cfg["fit"]["R_rho"])), float(max(cfg["fit"]["R_rho"]))),
         (round(float(fitsel["c_l"].min()), 3), round(float(fitsel["c_l"].max()), 3)),
+        heaviest,
     )
     scene = load_chute(cfg["scene"])
     g, an = scene["geometry"], cfg["analysis"]
@@ -998,7 +1012,9 @@ def build_set(cfg: Mapping[str, Any], result: Mapping[str, Any], *, config_name:
             f"dt = t_c/{scene['run']['steps_per_collision']}, {scene['run']['duration']:g} s of flow per run"
         ),
         "notes": (
-            f"Grid R_d {cfg['fit']['R_d']} x R_rho {cfg['fit']['R_rho']}, initial c_l {cfg['c_l']}, seeds {cfg['seeds']}; "
+            f"Grid R_d {cfg['fit']['R_d']} x R_rho {cfg['fit']['R_rho']}"
+            + (f" without {cfg['fit']['exclude']}" if cfg["fit"].get("exclude") else "")
+            + f", initial c_l {cfg['c_l']}, seeds {cfg['seeds']}; "
             f"held out {cfg['held_out']}; seed repeat {cfg['seed_repeat'].get('points', [])} with seeds "
             f"{cfg['seed_repeat'].get('seeds', [])}.{cost} Regenerate: granmix calibrate run {config_name} -w WORKDIR && "
             f"granmix calibrate measure {config_name} -w WORKDIR -o {cfg['name']}.bins.csv && granmix calibrate fit "

@@ -62,6 +62,42 @@ DUMP_COLUMNS: tuple[str, ...] = ("id", "type", "x", "y", "z", "vx", "vz")
 #: Fewest base particles along the flow: below this the periodic image of a particle
 #: sees its own wake.
 MIN_BASE_PARTICLES_ALONG = 8
+#: Largest settling-impact overlap scale (:func:`settling_impact_scale`) of a chute that
+#: ran without losing a particle. In the calibration of 2026-12-13 (the default chute,
+#: docs/calibration.md) every run up to R_d = 2.75, R_rho = 3.5 (scale 0.705) ran; at
+#: R_d = 3, R_rho = 3 (scale 0.776) a small particle was squeezed out of the box while
+#: the loose start settled ("Lost atoms" at t = 0.29 s, particles still landing at up to
+#: 1.3 m/s, small particles pressed 0.19 mm into a side plate).
+MAX_SETTLING_IMPACT_SCALE = 0.74
+
+
+def settling_impact_scale(scene: Mapping[str, Any]) -> float:
+    """Overlap scale of the heaviest particle landing on the lightest as the start settles.
+
+    The loose start (solid fraction ``packing.insert_fraction``) fills a region
+    ``packing_fraction / insert_fraction`` times as tall as the settled bed, so its top
+    layer falls about ``(packing_fraction / insert_fraction - 1) * depth`` along the base
+    normal and lands at ``U = sqrt(2 g cos(theta) h)``. A heavy particle stopped by a light
+    one backed by a plate meets the light pair's spring with its own mass; the peak of that
+    undamped overlap is, in smallest diameters (as
+    :func:`granmix.stability.overlap_scale`, with this impact speed)::
+
+        U t_c sqrt(m_max / m_min) / (sqrt(pi^2 + ln(e)^2) d_min)
+
+    Lengths of the chute are in large diameters, so the drop, and with it the impact,
+    grows with ``R_d``.
+
+    >>> round(settling_impact_scale(load_chute({"species": {"R_d": 1.5, "R_rho": 2}})), 3)
+    0.158
+    """
+    sp, geo, pk, con = (scene[k] for k in ("species", "geometry", "packing", "contacts"))
+    d_l = sp["R_d"] * sp["d_s"]
+    drop = (pk["packing_fraction"] / pk["insert_fraction"] - 1.0) * geo["depth"] * d_l
+    speed = math.sqrt(2.0 * 9.81 * math.cos(math.radians(geo["angle"])) * drop)
+    ratio = sp["R_rho"] * sp["R_d"] ** 3
+    d_min = min(sp["d_s"], geo["base_diameter"] * sp["d_s"])
+    stiffness = math.sqrt(math.pi**2 + math.log(con["restitution"]) ** 2)
+    return speed * con["t_c"] * math.sqrt(max(ratio, 1.0 / ratio)) / (stiffness * d_min)
 
 
 def load_chute(
@@ -117,6 +153,15 @@ def check_chute(scene: Mapping[str, Any], *, source: str) -> None:
             f"{source}: species.R_rho * species.R_d^3 = {ratio:.4g}: one particle would be more than "
             f"{MAX_MASS_RATIO:g} times as heavy as the other, beyond what the stability battery ran safely "
             f"(docs/stability.md); keep the mass ratio between 1/{MAX_MASS_RATIO:g} and {MAX_MASS_RATIO:g}"
+        )
+    impact = settling_impact_scale(scene)
+    if impact > MAX_SETTLING_IMPACT_SCALE * (1.0 + 1e-9):
+        raise ConfigError(
+            f"{source}: species.R_d = {sp['R_d']!r} with species.R_rho = {sp['R_rho']!r}: the heaviest particles land "
+            f"on the lightest with an overlap scale of {impact:.3f} as the loose start settles, above "
+            f"{MAX_SETTLING_IMPACT_SCALE:g}: in the calibration runs a chute at R_d = 3, R_rho = 3 (0.776) lost a "
+            f"particle while its loose start settled, and every chute up to 0.705 (R_d = 2.75, R_rho = 3.5) "
+            f"ran; shorten contacts.t_c, raise packing.insert_fraction (a shorter drop) or lower the depth"
         )
     d_l = sp["R_d"] * sp["d_s"]
     d_b = geo["base_diameter"] * sp["d_s"]

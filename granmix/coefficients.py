@@ -50,11 +50,15 @@ class Validity:
     ----------
     R_d, R_rho, c_l : tuple of float
         ``(min, max)`` of the size ratio, density ratio and large-particle volume concentration.
+    mass_ratio : float
+        Largest particle mass ratio ``R_rho R_d^3`` calibrated (dimensionless); ``inf``
+        when the whole rectangle is.
     """
 
     R_d: tuple[float, float]
     R_rho: tuple[float, float]
     c_l: tuple[float, float]
+    mass_ratio: float = float("inf")
 
     def contains(
         self, R_d: np.ndarray, R_rho: np.ndarray, c_l: np.ndarray | None = None
@@ -63,6 +67,8 @@ class Validity:
         R_d = np.asarray(R_d, dtype=float)
         R_rho = np.asarray(R_rho, dtype=float)
         ok = (R_d >= self.R_d[0]) & (R_d <= self.R_d[1]) & (R_rho >= self.R_rho[0]) & (R_rho <= self.R_rho[1])
+        if np.isfinite(self.mass_ratio):
+            ok = ok & (R_rho * R_d**3 <= self.mass_ratio * (1.0 + 1e-9))
         if c_l is not None:
             c = np.asarray(c_l, dtype=float)
             ok = ok & (c >= self.c_l[0]) & (c <= self.c_l[1])
@@ -70,10 +76,18 @@ class Validity:
 
     def describe(self) -> str:
         """One-line text of the ranges."""
+        cap = f", R_rho R_d^3 <= {self.mass_ratio:g}" if np.isfinite(self.mass_ratio) else ""
         return (
             f"R_d in [{self.R_d[0]:g}, {self.R_d[1]:g}], R_rho in [{self.R_rho[0]:g}, {self.R_rho[1]:g}], "
-            f"c_l in [{self.c_l[0]:g}, {self.c_l[1]:g}]"
+            f"c_l in [{self.c_l[0]:g}, {self.c_l[1]:g}]{cap}"
         )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``validity`` block of the file format."""
+        out: dict[str, Any] = {"R_d": list(self.R_d), "R_rho": list(self.R_rho), "c_l": list(self.c_l)}
+        if np.isfinite(self.mass_ratio):
+            out["mass_ratio"] = float(self.mass_ratio)
+        return out
 
 
 class CoefficientSet:
@@ -146,7 +160,8 @@ class CoefficientSet:
                 f"{origin}: provenance.date = {prov['date']!r} is not an ISO date (YYYY-MM-DD)"
             ) from err
         v = data["validity"]
-        validity = Validity(tuple(map(float, v["R_d"])), tuple(map(float, v["R_rho"])), tuple(map(float, v["c_l"])))  # type: ignore[arg-type]
+        validity = Validity(tuple(map(float, v["R_d"])), tuple(map(float, v["R_rho"])), tuple(map(float, v["c_l"])),  # type: ignore[arg-type]
+                            float(v.get("mass_ratio", float("inf"))))
         for field_name, (lo, hi), floor in (("R_d", validity.R_d, 1.0), ("R_rho", validity.R_rho, 0.0), ("c_l", validity.c_l, 0.0)):
             if not lo <= hi:
                 raise ConfigError(f"{origin}: validity.{field_name} = [{lo:g}, {hi:g}] must have min <= max")
@@ -192,7 +207,7 @@ class CoefficientSet:
             "format": FORMAT,
             "name": name,
             "provenance": dict(provenance),
-            "validity": {"R_d": list(validity.R_d), "R_rho": list(validity.R_rho), "c_l": list(validity.c_l)},
+            "validity": validity.to_dict(),
             "surface": {"kind": "polynomial", "C_1": np.atleast_2d(C_1).tolist(), "C_2": np.atleast_2d(C_2).tolist()},
         }
         return cls.from_dict(doc)
@@ -225,7 +240,7 @@ class CoefficientSet:
             "format": FORMAT,
             "name": name,
             "provenance": dict(provenance),
-            "validity": {"R_d": list(validity.R_d), "R_rho": list(validity.R_rho), "c_l": list(validity.c_l)},
+            "validity": validity.to_dict(),
             "surface": {
                 "kind": "grid",
                 "interpolation": GRID_INTERPOLATION,
@@ -331,7 +346,7 @@ class CoefficientSet:
             "format": FORMAT,
             "name": self.name,
             "provenance": dict(self.provenance),
-            "validity": {"R_d": list(v.R_d), "R_rho": list(v.R_rho), "c_l": list(v.c_l)},
+            "validity": v.to_dict(),
             "surface": {k: (np.asarray(val).tolist() if isinstance(val, np.ndarray) else val) for k, val in self.surface.items()},
         }
 

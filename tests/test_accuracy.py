@@ -331,3 +331,18 @@ def test_provisional_setting_when_noise_hides_the_band():
     assert d["setting"] == 10 and d["provisional"] and not d["resolved"]
     assert d["default"] == MIN_STEPS_PER_COLLISION
     assert d["shift_bound"] == pytest.approx(0.004 + 2 * np.hypot(0.01, 0.01))
+
+
+def test_committed_study_and_the_doc_show_the_same_table():
+    """docs/accuracy.md shows the table `snakemake accuracy` printed, verbatim."""
+    import pandas as pd
+
+    committed = REPO / "docs" / "accuracy" / "accuracy.md"
+    table = committed.read_text().strip()
+    doc = (REPO / "docs" / "accuracy.md").read_text()
+    assert table in doc, "docs/accuracy.md must show docs/accuracy/accuracy.md verbatim"
+    rows = pd.read_csv(REPO / "docs" / "accuracy" / "accuracy.csv")
+    assert len(table.splitlines()) == len(rows) + 2
+    # Every run of the study as committed is in the table.
+    s = acc.load_study(REPO / "workflow" / "config" / "accuracy.yaml")
+    assert {(p, a) for p, a in zip(rows["point"], rows["axis"])} >= {(r.point, a) for r in s.runs for a in r.axes}

@@ -27,7 +27,6 @@ from granmix.errors import AnalysisError, ConfigError
 
 REPO = Path(__file__).resolve().parent.parent
 SHIPPED = REPO / "granmix" / "data" / "coefficients" / "granmix-chute-v1.yaml"
-SHIPPED_BINS = SHIPPED.with_name("granmix-chute-v1.bins.csv")
 QUICK = REPO / "workflow" / "config" / "calibration-quick.yaml"
 
 
@@ -119,15 +118,15 @@ def test_polynomial_surface_reproduces_a_plane_in_the_logarithms() -> None:
         fit_surface_poly(Rd, Rr, true, np.full(Rd.size, 0.01), degree_R_d=3, degree_R_rho=1)
 
 
-def _table_from_model(rng: np.random.Generator) -> pd.DataFrame:
-    """A measurement table for a 2 x 2 grid, one held-out point and one repeat, from C = a ln R_d + b ln R_rho."""
+def _table_from_model(rng: np.random.Generator, points: list | None = None) -> pd.DataFrame:
+    """A measurement table from C = a ln R_d + b ln R_rho: by default a 2 x 2 grid, one held-out point and one repeat."""
     rows = []
 
     def coeffs(R_d: float, R_rho: float) -> tuple[float, float]:
         return 0.3 * math.log(R_d) - 0.15 * math.log(R_rho), 0.1 * math.log(R_rho)
 
-    points = [("fit", 1.5, 1.0, 1), ("fit", 1.5, 3.0, 1), ("fit", 2.0, 1.0, 1), ("fit", 2.0, 3.0, 1),
-              ("held_out", 1.75, 2.0, 1), ("repeat", 1.5, 1.0, 2)]
+    points = points or [("fit", 1.5, 1.0, 1), ("fit", 1.5, 3.0, 1), ("fit", 2.0, 1.0, 1), ("fit", 2.0, 3.0, 1),
+                        ("held_out", 1.75, 2.0, 1), ("repeat", 1.5, 1.0, 2)]
     for role, R_d, R_rho, seed in points:
         C_1, C_2 = coeffs(R_d, R_rho)
         for k, c in enumerate(rng.uniform(0.15, 0.85, 30)):
@@ -157,6 +156,28 @@ def test_analysis_of_a_synthetic_table_recovers_the_surfaces_and_passes_its_chec
     assert "synthetic.yaml" in again.provenance["notes"]
     C_1, _ = again.evaluate(1.5, 1.0)
     assert float(C_1) == pytest.approx(0.3 * math.log(1.5), abs=0.02)
+
+
+def test_excluded_corner_is_not_run_and_caps_the_validity() -> None:
+    from granmix.errors import ValidityRangeWarning
+
+    cfg = load_calibration({"name": "corner", "fit": {"R_d": [1.5, 1.75, 2.0], "R_rho": [1.0, 3.0],
+                                                      "exclude": [[2.0, 3.0]]},
+                            "held_out": [[1.75, 2.0]], "seed_repeat": {"points": [[1.5, 1.0]], "seeds": [2]}})
+    assert (2.0, 3.0) not in {(c.R_d, c.R_rho) for c in cases(cfg)}
+    assert len([c for c in cases(cfg) if c.role == "fit"]) == 5 * len(cfg["c_l"])
+    points = [("fit", a, b, 1) for a in (1.5, 1.75, 2.0) for b in (1.0, 3.0) if (a, b) != (2.0, 3.0)]
+    table = _table_from_model(np.random.default_rng(5), points + [("held_out", 1.75, 2.0, 1), ("repeat", 1.5, 1.0, 2)])
+    cset = build_set(cfg, analyse_table(cfg, table), config_name="corner.yaml", date="2026-01-02")
+    again = CoefficientSet.from_dict(cset.to_dict())
+    # The heaviest fitted point is (1.75, 3): 3 x 1.75^3.
+    assert again.validity.mass_ratio == pytest.approx(3.0 * 1.75**3)
+    assert "without [[2.0, 3.0]]" in again.provenance["notes"]
+    assert "R_rho R_d^3 <= 16.0781" in again.validity.describe()
+    with pytest.warns(ValidityRangeWarning):
+        again.evaluate(2.0, 3.0)
+    with pytest.raises(ConfigError, match=r"fit.exclude point \[2.5, 1.0\] is not on the grid"):
+        load_calibration({"name": "x", "fit": {"R_d": [1.5, 2.0], "R_rho": [1.0, 3.0], "exclude": [[2.5, 1.0]]}})
 
 
 def test_selection_drops_dilute_and_creeping_bins() -> None:
@@ -200,15 +221,20 @@ def test_shipped_configurations_are_valid(name: str) -> None:
     assert "--bind-to none" in cfg["mpi"]
 
 
-def test_shipped_set_loads_and_refits_from_its_bins_table() -> None:
-    cset = load_coefficients(SHIPPED)
-    cfg = load_calibration(QUICK)
+@pytest.mark.parametrize("name, config", [("granmix-chute-v1", "calibration-quick.yaml"),
+                                          ("granmix-chute-v2", "calibration.yaml")])
+def test_shipped_set_loads_and_refits_from_its_bins_table(name: str, config: str) -> None:
+    shipped = SHIPPED.with_name(f"{name}.yaml")
+    cset = load_coefficients(shipped)
+    cfg = load_calibration(REPO / "workflow" / "config" / config)
+    assert cset.name == cfg["name"] == name
     assert cset.validity.R_d == (min(cfg["fit"]["R_d"]), max(cfg["fit"]["R_d"]))
     assert cset.validity.R_rho == (min(cfg["fit"]["R_rho"]), max(cfg["fit"]["R_rho"]))
     for key in ("LIGGGHTS-PUBLIC 3.8.0",):
         assert key in cset.provenance["engine"]
     assert "granmix calibrate" in cset.provenance["notes"] and "chute.liggghts.j2" in cset.provenance["scene"]
-    result = analyse_table(cfg, read_table(SHIPPED_BINS))
+    assert config in cset.provenance["source"] and "seeds" in cset.provenance["notes"]
+    result = analyse_table(cfg, read_table(shipped.with_name(f"{name}.bins.csv")))
     refit = build_set(cfg, result, config_name="x", date=cset.provenance["date"])
     for key in ("C_1", "C_2"):
         np.testing.assert_allclose(refit.surface[key], cset.surface[key], rtol=1e-6, atol=1e-9)

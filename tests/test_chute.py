@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from granmix.chute import derive, load_chute, render
+from granmix.chute import MAX_SETTLING_IMPACT_SCALE, derive, load_chute, render, settling_impact_scale
 from granmix.errors import ConfigError
 from granmix.scenes import render_input
 
@@ -119,4 +119,19 @@ def test_large_particles_rise_at_equal_density(tmp_path: Path, liggghts_exe: str
 def test_mass_ratio_beyond_the_stability_battery_is_refused() -> None:
     with pytest.raises(ConfigError, match="more than 135 times as heavy"):
         load_chute({"species": {"R_d": 3.0, "R_rho": 6.0}})
-    load_chute({"species": {"R_d": 3.0, "R_rho": 5.0}})
+    # 135 itself passes the mass-ratio check; its settling impact needs the shorter t_c.
+    load_chute({"species": {"R_d": 3.0, "R_rho": 5.0}, "contacts": {"t_c": 2.5e-4}})
+
+
+def test_settling_impact_beyond_the_calibration_runs_is_refused() -> None:
+    # R_d = 3, R_rho = 3 lost a particle while its loose start settled; 2.75, 3.5 ran.
+    with pytest.raises(ConfigError) as err:
+        load_chute({"species": {"R_d": 3.0, "R_rho": 3.0}})
+    msg = str(err.value)
+    assert "species.R_d = 3.0 with species.R_rho = 3.0" in msg and "0.776" in msg and "shorten contacts.t_c" in msg
+    assert settling_impact_scale(load_chute({"species": {"R_d": 2.75, "R_rho": 3.5}})) <= MAX_SETTLING_IMPACT_SCALE
+    # The remedies the message names bring it back: half t_c halves the scale; a denser
+    # start shortens the drop.
+    half = load_chute({"species": {"R_d": 3.0, "R_rho": 3.0}, "contacts": {"t_c": 2.5e-4}})
+    assert math.isclose(settling_impact_scale(half), 0.776 / 2, rel_tol=2e-3)
+    load_chute({"species": {"R_d": 3.0, "R_rho": 3.0}, "packing": {"insert_fraction": 0.3}})

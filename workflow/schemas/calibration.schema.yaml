@@ -34,6 +34,18 @@ properties:
         description: Density ratios (0.1 to 10), increasing.
         items: {type: number, minimum: 0.1, maximum: 10}
         minItems: 1
+      exclude:
+        type: array
+        description: >
+          Grid points left out of the rectangle (R_d, R_rho), e.g. those whose chute the
+          scene validation refuses; the coefficient set's validity then also caps the mass
+          ratio R_rho R_d^3 at the largest fitted one.
+        items:
+          type: array
+          items: {type: number}
+          minItems: 2
+          maxItems: 2
+        default: []
   c_l:
     type: array
     description: Initial large-particle volume fractions of the runs at every point; together they cover the local concentrations the fit sees.

@@ -69,6 +69,13 @@ properties:
         items: {type: number, minimum: 0, maximum: 1}
         minItems: 2
         maxItems: 2
+      mass_ratio:
+        description: >-
+          Optional upper bound of the particle mass ratio R_rho R_d^3 (dimensionless) over
+          which the set was calibrated, for a calibrated region that is the R_d x R_rho
+          rectangle without its heavy corner.
+        type: number
+        exclusiveMinimum: 0
   surface:
     description: The coefficient surfaces, either tabulated on a grid or as polynomials in ln R_d and ln R_rho.
     oneOf:
