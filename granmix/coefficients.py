@@ -365,7 +365,7 @@ SHIPPED_DIR = Path(__file__).resolve().parent / "data" / "coefficients"
 
 
 def shipped_or_path(value: str | Path) -> Path:
-    """A shipped set's file when ``value`` is a bare name of one (``granmix-chute-v1``), else ``value``."""
+    """A shipped set's file when ``value`` is a bare name of one (``granmix-chute-v2``), else ``value``."""
     text = str(value)
     shipped = SHIPPED_DIR / f"{text}.yaml"
     if "/" not in text and not Path(text).suffix and shipped.is_file():

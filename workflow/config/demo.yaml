@@ -16,9 +16,9 @@ ranks: 1
 # side would share a core; --bind-to none leaves the placement to the kernel.
 mpi: mpiexec --bind-to none
 # The model curves come from the coefficient set granmix calibrated from its own chute
-# runs (docs/calibration.md); its validity range is R_d 1.5 to 2, R_rho 1 to 3, so the
-# R_rho = 4 column of the offset map lies beyond it and the curve there is extrapolated.
-coefficients: granmix-chute-v1
+# runs (docs/calibration.md): R_d 1.25 to 3, R_rho 1 to 4, R_rho R_d^3 up to 62.5, which
+# holds every point of this grid.
+coefficients: granmix-chute-v2
 series:
   - name: feed-0.1
     overrides: {feed: {c_l: 0.1}}

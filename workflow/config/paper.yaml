@@ -2,12 +2,14 @@
 # bottom at 28°, q = 20 cm^2/s, 40 s of filling), 30 cases at feed c_l = 0.1 and 32 at
 # c_l = 0.6 in the (R_d, R_rho) plane, R_d from 1.25 to 3 and R_rho from 1 to 5.
 #
-# How the points were chosen. They follow a guide curve and lie densest around it. The
-# coefficient set the figures draw the model curve from, granmix-chute-v1, covers only
-# R_d 1.5 to 2 and R_rho 1 to 3 (docs/calibration.md), a corner of this plane, so it
-# cannot place the points over the whole map; inside its range it puts the c_l,eq = 0.1
-# band at R_rho = 2.5 for R_d = 2 (guide: 2.8) and just above R_rho = 3 for R_d = 1.5
-# (guide: 2).
+# How the points were chosen. They follow a guide curve and lie densest around it; the
+# guide was set before the full calibration. The set the figures draw the model curve
+# from, granmix-chute-v2 (docs/calibration.md: R_d 1.25 to 3, R_rho 1 to 4, R_rho R_d^3
+# up to 62.5), puts the c_l,eq = 0.1 band at R_rho 2.2, 3.0, 3.1, 2.7, 2.0 and 1.6 for
+# R_d = 1.25, 1.5, 1.75, 2, 2.5 and 3 (guide: 1.6, 2, 2.4, 2.8, 3.7 and 4.6): it agrees
+# with the guide near R_d = 2 and falls below it at larger size ratios, where the chute's
+# quadratic form fits worst. The points with R_rho = 5, and those beyond R_rho R_d^3 =
+# 62.5, lie outside the set's validity range; their model curve is extrapolated.
 #
 #   feed c_l = 0.1:  R_rho_guide = 2 (R_d / 1.5)^1.2
 #       It passes through the source study's anchor (R_d = 1.5, c_l = 0.1: rising at
@@ -33,7 +35,7 @@ description: The source study's offset maps, 30 cases at c_l = 0.1 and 32 at c_l
 scene: paper
 ranks: 8
 mpi: mpiexec
-coefficients: granmix-chute-v1
+coefficients: granmix-chute-v2
 series:
   - name: feed-0.1
     overrides: {feed: {c_l: 0.1}}
