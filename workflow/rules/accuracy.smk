@@ -57,6 +57,14 @@ if "study" in config:
             f"{_ACC_ROOT}/logs/measure/{{run}}.log",
         params:
             study=_ACC_STUDY,
+            # What the measurement records depends on the axes the run is on (a reference
+            # run put on the time-step axis also needs its deposit up to timestep.end_time):
+            # a changed study re-measures the runs whose records changed (params trigger).
+            records=lambda wildcards: (
+                ",".join(ACCURACY.run(wildcards.run).axes),
+                ACCURACY.end_times if "duration" in ACCURACY.run(wildcards.run).axes else (),
+                ACCURACY.timestep_end_time if "timestep" in ACCURACY.run(wildcards.run).axes else None,
+            ),
         conda:
             "../envs/granmix.yaml"
         shell:
