@@ -6,6 +6,10 @@
 # R_rho = 3; R_d = 2 needs a larger density ratio to balance its stronger percolation.
 # The demo heap is a quarter of the source study's length, so it segregates less, but
 # the sign of the offset, and so where the mixed band lies, should not move (brief §6).
+# Measured (docs/accuracy.md): the demo's offsets are 0.4 to 0.7 of the larger heaps'
+# and keep their class at all four points tested; with 2.5 s of filling (N = 20) the
+# uncertainty at c_l = 0.1 is 0.01 to 0.03, so the demo tells strong rising or sinking
+# apart but cannot place a point inside the ±0.015 band; that needs the paper grid.
 grid: demo
 description: Demo grid, 2 size ratios x 4 density ratios at feed c_l = 0.1 in the 10 cm demo heap.
 scene: demo
