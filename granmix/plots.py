@@ -142,6 +142,14 @@ def equilibrium_map(
         Patch(facecolor="#f4a582", alpha=0.55, label="large always rise"),
         Patch(facecolor="#92c5de", alpha=0.55, label="large always sink"),
     ]
+    cap = coefficients.validity.mass_ratio
+    mass = RR * RD**3
+    if np.isfinite(cap) and np.any(mass > cap):
+        # The set's calibrated region stops at a mass ratio R_rho R_d^3: hatch beyond it.
+        ax.contourf(RR, RD, (mass > cap).astype(float), levels=[0.5, 1.5], colors="none", hatches=["///"])
+        ax.contour(RR, RD, mass, levels=[cap], colors="0.35", linewidths=0.9, linestyles=":")
+        handles.append(Patch(facecolor="none", edgecolor="0.35", hatch="///",
+                             label=rf"not calibrated ($R_\rho R_d^3 > {cap:g}$)"))
     ax.legend(handles=handles, fontsize=8, loc="best", framealpha=0.85)
     return ax
 

@@ -43,6 +43,15 @@ def test_equilibrium_map_png_and_pdf(tmp_path):
     assert pdf.read_bytes()[:4] == b"%PDF"
 
 
+def test_equilibrium_map_hatches_beyond_the_calibrated_mass_ratio():
+    from granmix.coefficients import load_coefficients
+
+    ax = plots.equilibrium_map(load_coefficients("granmix-chute-v2"))
+    assert "not calibrated ($R_\\rho R_d^3 > 62.5$)" in _legend_texts(ax)
+    plt.close(ax.figure)
+    assert not any("not calibrated" in t for t in _legend_texts(plots.equilibrium_map(synthetic())))
+
+
 @pytest.mark.parametrize("rng, labels", [((1.0, 4.0), ["1", "1.5", "2", "3", "4"]),
                                           ((0.1, 10.0), ["0.1", "0.2", "0.5", "1", "2", "5", "10"])])
 def test_ratio_axis_labels_within_its_range(rng, labels):
