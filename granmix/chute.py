@@ -94,10 +94,11 @@ def settling_impact_scale(scene: Mapping[str, Any]) -> float:
     d_l = sp["R_d"] * sp["d_s"]
     drop = (pk["packing_fraction"] / pk["insert_fraction"] - 1.0) * geo["depth"] * d_l
     speed = math.sqrt(2.0 * 9.81 * math.cos(math.radians(geo["angle"])) * drop)
+    from granmix.stability import impact_overlap
+
     ratio = sp["R_rho"] * sp["R_d"] ** 3
     d_min = min(sp["d_s"], geo["base_diameter"] * sp["d_s"])
-    stiffness = math.sqrt(math.pi**2 + math.log(con["restitution"]) ** 2)
-    return speed * con["t_c"] * math.sqrt(max(ratio, 1.0 / ratio)) / (stiffness * d_min)
+    return impact_overlap(speed, con["t_c"], con["restitution"], max(ratio, 1.0 / ratio), d_min)
 
 
 def load_chute(

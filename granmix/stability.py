@@ -326,8 +326,23 @@ def overlap_scale(scene: Mapping[str, Any]) -> float:
     """
     masses, diameters = _particle_masses_and_diameters(scene)
     con = scene["contacts"]
-    stiffness = math.sqrt(math.pi**2 + math.log(con["restitution"]) ** 2)
-    return IMPACT_SPEED * con["t_c"] * math.sqrt(max(masses) / min(masses)) / (stiffness * min(diameters))
+    return impact_overlap(IMPACT_SPEED, con["t_c"], con["restitution"], max(masses) / min(masses), min(diameters))
+
+
+def impact_overlap(speed: float, t_c: float, restitution: float, mass_ratio: float, d_min: float) -> float:
+    """Peak overlap, in units of ``d_min``, of a heavy particle stopped by a light pair's spring.
+
+    ``speed * t_c * sqrt(mass_ratio) / (sqrt(pi^2 + ln(e)^2) * d_min)``: the undamped
+    overlap of an impact at ``speed`` (m/s) on a contact whose stiffness gives a free
+    binary collision of the light pair the duration ``t_c`` (s), met by a particle
+    ``mass_ratio`` times heavier; ``d_min`` is the smallest diameter (m). Shared by
+    :func:`overlap_scale` and :func:`granmix.chute.settling_impact_scale`.
+
+    >>> round(impact_overlap(1.0, 5e-4, 0.2, 1.0, 0.002), 4)
+    0.0708
+    """
+    stiffness = math.sqrt(math.pi**2 + math.log(restitution) ** 2)
+    return speed * t_c * math.sqrt(mass_ratio) / (stiffness * d_min)
 
 
 def _stability_context(scene: Mapping[str, Any], derived: Mapping[str, Any]) -> dict[str, Any]:
