@@ -962,8 +962,14 @@ def build_set(cfg: Mapping[str, Any], result: Mapping[str, Any], *, config_name:
 
     The surfaces are the polynomial fits; the validity range is the calibrated one:
     the fit grid's ``R_d`` and ``R_rho`` span and the fitted local ``c_l`` span.
+    ``config_name`` is recorded relative to the working directory when it lies inside
+    it, so that a set carries no directory of the machine it was made on.
     """
     import datetime as dt
+    import os
+
+    if os.path.isabs(config_name) and not os.path.relpath(config_name).startswith(".."):
+        config_name = Path(os.path.relpath(config_name)).as_posix()
 
     from granmix.chute import load_chute
     from granmix.coefficients import CoefficientSet, Validity

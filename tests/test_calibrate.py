@@ -151,6 +151,9 @@ def test_analysis_of_a_synthetic_table_recovers_the_surfaces_and_passes_its_chec
     assert abs(held["z_1"]) < 3 and abs(held["z_2"]) < 3 and held["bins_chi2_n"] < 2
     assert abs(result["seeds"].iloc[0]["z_1"]) < 3
     cset = build_set(cfg, result, config_name="synthetic.yaml", date="2026-01-02")
+    # An absolute path inside the working directory is recorded relative to it.
+    inside = build_set(cfg, result, config_name=str(Path.cwd() / "cfg" / "synthetic.yaml"), date="2026-01-02")
+    assert "(cfg/synthetic.yaml)" in inside.provenance["source"] and str(Path.cwd()) not in inside.provenance["notes"]
     again = CoefficientSet.from_dict(cset.to_dict())
     assert again.validity.R_d == (1.5, 2.0) and again.validity.R_rho == (1.0, 3.0)
     assert "synthetic.yaml" in again.provenance["notes"]

@@ -21,10 +21,6 @@ CALIBRATION_FILE = (
 )
 CALIBRATION = load_calibration({k: v for k, v in config.items() if k != "calibration"} if CALIBRATION_FILE is None else CALIBRATION_FILE)
 CALIBRATION_CONFIG = CALIBRATION_FILE or (workflow.configfiles[-1] if workflow.configfiles else "")
-# Relative to the working directory where it lies inside it: the coefficient set's
-# provenance records this path, and must not carry the machine's directories.
-if CALIBRATION_CONFIG and os.path.isabs(CALIBRATION_CONFIG) and not os.path.relpath(CALIBRATION_CONFIG).startswith(".."):
-    CALIBRATION_CONFIG = os.path.relpath(CALIBRATION_CONFIG)
 CALIBRATION_CASES = {c.id: c for c in calibration_cases(CALIBRATION)}
 CALIBRATION_DIR = f"results/calibration/{CALIBRATION['name']}"
 
