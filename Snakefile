@@ -12,7 +12,7 @@ import os
 import shlex
 import sys
 
-from granmix.cases import load_grid
+from granmix.grids.cases import load_grid
 
 
 # The demo grid is the default. It is read only when no --configfile is given, because
@@ -40,7 +40,7 @@ elif "fit" in config:
     include: "workflow/rules/calibrate.smk"
 
 else:
-    # One schema, two doors: granmix.cases.load_grid checks the grid against
+    # One schema, two doors: granmix.grids.cases.load_grid checks the grid against
     # workflow/schemas/grid.schema.yaml (the same check as `granmix cases GRID.yaml`) and
     # resolves every case's scene through the scene schema, so an unknown key, a value
     # out of range or a missing coefficient file stops the workflow here, before any job

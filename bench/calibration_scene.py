@@ -10,7 +10,7 @@ ratios started from ``c_l = 0.25``, one rank each (a few minutes on an idle core
 
 Both kinds of run are measured the same way: frames 0.1 s apart (the demo heap's dump
 interval; the chute's frames are thinned to it), per-bin ``y = w_l / (gamma_dot d_s)``
-from :mod:`granmix.kinematics` with its frame-to-frame standard error (delta method,
+from :mod:`granmix.measure.kinematics` with its frame-to-frame standard error (delta method,
 shear-rate and ``w_l`` errors combined), bins used where the shear rate is at least a
 tenth of the run's largest dense-bin value and at least ten frames contributed. The
 figure of merit is the information ``I = sum over used bins of 1 / se_y^2`` per
@@ -52,8 +52,8 @@ def _y_and_se(w: np.ndarray, w_se: np.ndarray, g: np.ndarray, g_se: np.ndarray, 
 
 
 def heap(run_dir: Path) -> dict[str, float]:
-    from granmix.analysis import analyse_run
-    from granmix.scenes import load_run
+    from granmix.measure.deposit import analyse_run
+    from granmix.runs.rundir import load_run
 
     scene, _ = load_run(run_dir)
     k = analyse_run(run_dir, kinematics=True, t_start=1.0).kinematics
@@ -66,9 +66,9 @@ def heap(run_dir: Path) -> dict[str, float]:
 
 
 def chute(run_dir: Path, spacing: float = 0.1, t_start: float = 0.5) -> dict[str, float]:
-    from granmix.dumps import dump_files, read_frames
-    from granmix.kinematics import combine_kinematics, frame_kinematics
-    from granmix.scenes import load_run
+    from granmix.measure.dumps import dump_files, read_frames
+    from granmix.measure.kinematics import combine_kinematics, frame_kinematics
+    from granmix.runs.rundir import load_run
 
     scene, d = load_run(run_dir)
     d_s, d_l = scene["species"]["d_s"], scene["species"]["R_d"] * scene["species"]["d_s"]
@@ -107,9 +107,9 @@ def _summary(kind: str, run_dir: Path, info: float, n: int, c_lo: float, c_hi: f
 
 
 def _run_defaults(work: Path) -> list[str]:
-    from granmix.chute import render as render_chute
-    from granmix.runner import run
-    from granmix.scenes import render as render_heap
+    from granmix.scenes.chute import render as render_chute
+    from granmix.runs.runner import run
+    from granmix.runs.rundir import render as render_heap
 
     heap_dir = render_heap("demo", work / "heap")
     chute_dir = render_chute({"species": {"R_d": 1.5, "R_rho": 1.0}, "mixture": {"c_l": 0.25}}, work / "chute")

@@ -33,8 +33,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from continuum_reference import solve_reference  # noqa: E402
 
-from granmix import continuum  # noqa: E402
-from granmix.coefficients import CoefficientSet, Validity  # noqa: E402
+from granmix.model import continuum  # noqa: E402
+from granmix.model.coefficients import CoefficientSet, Validity  # noqa: E402
 
 SCENE = {"L": 0.4, "d_s": 0.002}
 STIFF = {"L": 5.0, "d_s": 0.002, "delta": 0.01, "A": continuum.A_DIFFUSION / 100.0}  # L d_s / delta^2 = 100

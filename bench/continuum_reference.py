@@ -1,6 +1,6 @@
 """Straightforward reference solver of the bounded-heap continuum model.
 
-The scaled equations of :mod:`granmix.continuum` are solved as the steady state of
+The scaled equations of :mod:`granmix.model.continuum` are solved as the steady state of
 the time-dependent problem
 
     dc/dt + d/dX[(1 - X)(1 + Z) c] + d/dZ[W c + (1 - X)(Lam w(c) c - Dn G(c) dc/dZ)] = 0
@@ -18,7 +18,7 @@ on a cell-centred ``nx x nz`` grid by explicit Euler pseudo-time stepping:
   ``|dc/dt|`` falls below ``tol``.
 
 It shares no code with the marching solver and is deliberately simple: it exists to
-check :mod:`granmix.continuum` and to time it (``bench/continuum.py``).
+check :mod:`granmix.model.continuum` and to time it (``bench/continuum.py``).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def solve_reference(
     Parameters
     ----------
     segregation_number, diffusion_number, R_d, C_1, C_2, c_feed : (B,) array_like
-        As in :func:`granmix.continuum.solve_dimensionless`.
+        As in :func:`granmix.model.continuum.solve_dimensionless`.
     nx, nz : int
         Cells along and across the layer.
     tol : float

@@ -14,7 +14,7 @@ resident set, minus the resident set after imports) is its own.  Each is timed t
 alternating, and the run with less CPU time is kept; MB/s and ratios are computed from
 CPU time, which a shared machine disturbs far less than wall time (printed beside it).  Prints MB/s, the ratios to loadtxt
 and to pandas, and peak memory in frames' worth.  Then times the analysis
-(``granmix.analysis.analyse_run``, as ``granmix analyse`` runs it) on a multi-frame
+(``granmix.measure.deposit.analyse_run``, as ``granmix analyse`` runs it) on a multi-frame
 dump serially and under ``mpirun -n 2``: wall time of the analysis on each rank and
 each rank's CPU time, so that the split of the work shows even on a busy machine.
 
@@ -79,7 +79,7 @@ def write_dump(path: Path, n: int, frames: int, radius: bool = False, distinct: 
 CHILD = r"""
 import json, sys, time
 import numpy as np, pandas as pd
-from granmix.dumps import read_frames
+from granmix.measure.dumps import read_frames
 
 def status_kb(key):
     for line in open("/proc/self/status"):
@@ -191,8 +191,8 @@ def bench_analyse(tmp: Path, rows: int, frames: int, use_mpi: bool) -> None:
 DRIVER = r"""
 import json, sys, time
 import pandas  # imported before the clock starts, as MPI start-up is
-from granmix.analysis import analyse_run
-from granmix.parallel import world
+from granmix.measure.deposit import analyse_run
+from granmix.measure.parallel import world
 comm = world()
 comm.bcast(None)
 t0, c0 = time.perf_counter(), time.process_time()

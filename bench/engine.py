@@ -21,8 +21,8 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from granmix.runner import LogMonitor, _mpi_env, launcher_command
-from granmix.scenes import load_run, render
+from granmix.runs.runner import LogMonitor, _mpi_env, launcher_command
+from granmix.runs.rundir import load_run, render
 
 HERE = Path(__file__).resolve().parent
 

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from granmix.config import load_scene
-from granmix.scenes import derive, render_input
+from granmix.scenes.layering import load_scene
+from granmix.scenes.heap import derive
+from granmix.scenes.engine import render_input
 
 try:
     from tests.golden_cases import GOLDEN

@@ -15,7 +15,7 @@ scene:
 fit:
   R_d: [1.25, 1.5, 1.75, 2.0, 2.5, 3.0]
   R_rho: [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0]
-  # The heavy corner the chute refuses (granmix.chute.MAX_SETTLING_IMPACT_SCALE; the
+  # The heavy corner the chute refuses (granmix.scenes.chute.MAX_SETTLING_IMPACT_SCALE; the
   # deeper bed here falls further as it settles): run it with t_c halved in a separate
   # calibration if it is needed.
   exclude:

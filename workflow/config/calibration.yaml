@@ -12,7 +12,7 @@ name: granmix-chute-v2
 fit:
   R_d: [1.25, 1.5, 2.0, 2.5, 3.0]
   R_rho: [1.0, 1.5, 2.0, 3.0, 4.0]
-  # The corner the chute refuses (granmix.chute.MAX_SETTLING_IMPACT_SCALE): at R_d = 3,
+  # The corner the chute refuses (granmix.scenes.chute.MAX_SETTLING_IMPACT_SCALE): at R_d = 3,
   # R_rho = 3 the loose start lost a particle while it settled; R_rho = 4 lands harder.
   exclude:
     - [3.0, 3.0]

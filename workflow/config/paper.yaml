@@ -28,7 +28,7 @@
 # A set calibrated over the whole plane should replace the guide: `granmix design --c-l 0.1
 # --R-d 2.5 --coefficients FILE` gives the R_rho on its band at each size ratio.
 #
-# Cost: a case is about 1.6e5 particles and 1.6e6 steps (granmix.cases.estimate_cost),
+# Cost: a case is about 1.6e5 particles and 1.6e6 steps (granmix.scenes.cost.estimate_cost),
 # some 7 core-hours; on 8 ranks the simulation rule asks for a bit over 2 hours.
 grid: paper
 description: The source study's offset maps, 30 cases at c_l = 0.1 and 32 at c_l = 0.6, in the 40 cm heap.

@@ -1,9 +1,9 @@
 # Stage 1: every case of the grid becomes a case directory, results/<grid>/cases/<id>/,
 # holding case.json (the id and the resolved scene) and the rendered LIGGGHTS run
 # directory (docs/run-directory.md). The id is a hash of the resolved scene
-# (granmix.cases.case_id), so a grid that grows keeps the directories of its old cases
+# (granmix.grids.cases.case_id), so a grid that grows keeps the directories of its old cases
 # and Snakemake finds them done. The paths and the input functions the rules use are
-# methods of granmix.cases.Grid, where they are tested.
+# methods of granmix.grids.cases.Grid, where they are tested.
 import re
 
 

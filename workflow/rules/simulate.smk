@@ -14,7 +14,7 @@
 # SLURM profile's retry) continues from the newest complete restart file.
 #
 # Run time and memory for schedulers come from the case size
-# (granmix.cases.estimate_cost):
+# (granmix.scenes.cost.estimate_cost):
 #   particles = packing_fraction * q * gap * duration * (c_l / v_l + (1 - c_l) / v_s)
 #               (fed solid volume over particle volume, v = pi d^3 / 6)
 #   steps     = duration / dt,  dt = t_c / steps_per_collision
@@ -26,7 +26,7 @@
 #   mem_mb    = 300 * ranks + 2e-3 * particles
 
 
-from granmix.cases import estimate_cost
+from granmix.scenes.cost import estimate_cost
 
 
 rule simulate:

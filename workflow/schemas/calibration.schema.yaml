@@ -134,7 +134,7 @@ properties:
           Add the Fickian part D (dc_l/dz) / c_l, D = A gamma_dot dbar^2 with A = 0.042
           (physics brief section 3), back to the measured relative velocity before the fit,
           so that w_l is the segregation velocity of the advection-diffusion model that
-          granmix.continuum solves with the same D. The report gives the fit without it too.
+          granmix.model.continuum solves with the same D. The report gives the fit without it too.
         default: true
   surface:
     type: object

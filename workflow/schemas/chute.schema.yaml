@@ -9,7 +9,7 @@ description: >
   the chute (periodic), y across the gap, z normal to the base. Lengths of the box are
   given in large-particle diameters d_l so that one scene scales over R_d; everything
   else is SI. Every field has a default; checks that involve several fields are made by
-  granmix.chute after this schema.
+  granmix.scenes.chute after this schema.
 type: object
 additionalProperties: false
 properties:

@@ -4,7 +4,7 @@ title: granmix parameter grid
 description: >
   A parameter grid for the workflow (docs/workflow.md): one scene, and series of cases
   that each change some of its fields. Every case is resolved through the scene schema
-  (workflow/schemas/scene.schema.yaml) by granmix.cases, so a case with an unknown scene
+  (workflow/schemas/scene.schema.yaml) by granmix.grids.cases, so a case with an unknown scene
   field or a value out of range is refused before any job starts. Paths are relative
   to the directory the workflow runs in (the repository root by default).
 type: object
@@ -21,11 +21,19 @@ properties:
   description:
     type: string
     description: Free text saying what the grid is for; not used in any computation.
+  scene_type:
+    type: string
+    enum: [heap, chute]
+    description: >
+      The scene type of every case (granmix.scenes.types): the bounded heap of the
+      source study (heap, the default) or the periodic chute of the calibration (chute).
+      Points and overrides are checked against that type's schema.
+    default: heap
   scene:
     type: string
     description: >
-      The scene every case starts from: a preset (paper, demo, tiny) or the path of a
-      scene YAML file.
+      The scene every case starts from: a preset (paper, demo, tiny; heap only) or the
+      path of a scene YAML file of the grid's scene type.
     minLength: 1
     default: demo
   overrides:
@@ -114,7 +122,7 @@ properties:
             Dotted scene fields (section.field, e.g. species.R_rho) mapped to lists of
             values; every combination is a case.
           propertyNames:
-            pattern: "^(geometry|species|feed|contacts|run|outputs)\\.[A-Za-z_]+$"
+            pattern: "^(geometry|species|feed|mixture|packing|contacts|run|outputs)\\.[A-Za-z_]+$"
           additionalProperties:
             type: array
             minItems: 1
@@ -129,7 +137,7 @@ properties:
             type: object
             minProperties: 1
             propertyNames:
-              pattern: "^(geometry|species|feed|contacts|run|outputs)\\.[A-Za-z_]+$"
+              pattern: "^(geometry|species|feed|mixture|packing|contacts|run|outputs)\\.[A-Za-z_]+$"
             additionalProperties:
               type: [number, boolean]
         snapshots:
@@ -142,6 +150,6 @@ properties:
             type: object
             minProperties: 1
             propertyNames:
-              pattern: "^(geometry|species|feed|contacts|run|outputs)\\.[A-Za-z_]+$"
+              pattern: "^(geometry|species|feed|mixture|packing|contacts|run|outputs)\\.[A-Za-z_]+$"
             additionalProperties:
               type: [number, boolean]

@@ -6,7 +6,7 @@ description: >
   Every field has a default (the source study's value where it has one); a scene file
   names only what it changes. Checks that involve several fields (gap against particle
   size, feed region against feed rate, time step against the safety limit) are made by
-  granmix.config after this schema.
+  granmix.scenes.layering after this schema.
 type: object
 additionalProperties: false
 properties:

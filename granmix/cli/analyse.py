@@ -1,0 +1,72 @@
+"""``granmix analyse RUN_DIR``: measure a run's deposit -> metrics.json, profile.csv.
+
+Runs serially, or under ``mpirun -n K`` with the frames shared among the ranks; only
+rank 0 writes.  Outputs are written atomically (``*.in_progress``, then renamed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+__all__ = ["register", "run"]
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``analyse`` command to the top-level parser's subparsers."""
+    p = subparsers.add_parser(
+        "analyse",
+        help="measure a run's deposit: xbar_l with uncertainty, profile, flowing layer",
+        description=("Read a run directory's dumps and write RUN_DIR/metrics.json and "
+                     "RUN_DIR/profile.csv (and kinematics.csv with --kinematics). "
+                     "Under mpirun the frames are shared among ranks; the result is the serial one."),
+    )
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a run directory (docs/run-directory.md)")
+    p.add_argument("--bins", type=int, default=20, help="streamwise bins P over [0, L] (default 20)")
+    p.add_argument("--threshold", type=float, default=None, metavar="M_PER_S",
+                   help="speed (m/s) separating flowing from slow particles "
+                        "(default: --threshold-factor * sqrt(g d_s))")
+    p.add_argument("--threshold-factor", type=float, default=0.1, metavar="F",
+                   help="f in the default threshold f * sqrt(g d_s) (default 0.1)")
+    p.add_argument("--blocks", type=int, default=8,
+                   help="time blocks for the jackknife uncertainty (default 8)")
+    p.add_argument("--t-start", type=float, default=None, metavar="S",
+                   help="use deposit laid down from this simulated time (s); "
+                        "default: detect and exclude the start-up transient")
+    p.add_argument("--t-end", type=float, default=None, metavar="S",
+                   help="use deposit laid down up to this simulated time (s)")
+    p.add_argument("--kinematics", action="store_true",
+                   help="also write kinematics.csv: local c_l, shear rate and w_l in the flowing layer")
+    p.add_argument("--dump", action="append", default=None, metavar="FILE",
+                   help="read this dump file instead of RUN_DIR/post/dump.*; repeatable")
+    p.add_argument("--allow-unfinished", action="store_true",
+                   help="analyse a directory without run.json")
+    p.add_argument("--serial", action="store_true", help="do not use MPI even under mpirun")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``granmix analyse``; returns the exit code."""
+    from granmix.measure.deposit import analyse_run
+    from granmix.measure.outputs import write_outputs
+    from granmix.measure.parallel import world
+
+    comm = world(False if args.serial else None)
+    run_dir = Path(args.run_dir)
+    result = analyse_run(
+        run_dir, bins=args.bins, threshold=args.threshold, threshold_factor=args.threshold_factor,
+        blocks=args.blocks, t_start=args.t_start, t_end=args.t_end, kinematics=args.kinematics,
+        require_finished=not args.allow_unfinished, dumps=args.dump, comm=comm,
+    )
+    if result is None:
+        return 0
+    write_outputs(run_dir, result)
+    m = result.metrics
+    se = m["xbar_l_se"]
+    se_text = f"{se:.4f}" if se is not None and math.isfinite(se) else "n/a"
+    print(f"{run_dir}: xbar_l = {m['xbar_l']:.4f} +- {se_text} (offset {m['offset']:+.4f}, {m['class']}); "
+          f"{m['deposit']['n_particles']} deposited particles, {m['frames']['n']} frames, "
+          f"delta = {m['flowing_layer']['delta_m']:.4g} m; ranks {m['analysis_ranks']}")
+    return 0

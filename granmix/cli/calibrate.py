@@ -1,0 +1,135 @@
+"""``granmix calibrate plan|run|measure|fit|report``: C_1 and C_2 from periodic-chute runs."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+
+def _shard(text: str) -> tuple[int, int]:
+    from granmix.core.errors import ConfigError
+
+    try:
+        k, n = (int(v) for v in text.split("/"))
+    except ValueError as err:
+        raise ConfigError(f"--shard {text!r}: expected K/N, e.g. 0/2") from err
+    return k, n
+
+
+def _run(args: argparse.Namespace) -> int:
+    from granmix.studies.calibration import load_calibration, run_cases
+
+    cfg = load_calibration(args.config)
+    res = run_cases(cfg, args.workdir, mpi=args.mpi, progress=False, log=sys.stdout, shard=_shard(args.shard),
+                    only=args.case or None)
+    total = sum(r["wall_time_s"] for r in res)
+    print(f"{len(res)} chute runs finished in {args.workdir} ({total:.0f} s of wall time recorded)")
+    return 0
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from granmix.studies.calibration import cases, load_calibration, plan
+
+    cfg = load_calibration(args.config)
+    if args.list:
+        for c in cases(cfg):
+            print(f"{c.id}\t{c.role}\tR_d={c.R_d:g}\tR_rho={c.R_rho:g}\tc_l={c.c_l:g}\tseed={c.seed}")
+    p = plan(cfg, throughput=args.throughput, jobs=args.jobs)
+    print(f"{p['runs']} runs, {p['particle_steps']:.3g} particle-steps (largest run {p['largest_run']} particles): "
+          f"{p['hours']:.2f} h at {args.throughput:.3g} particle-steps/s per run with {args.jobs} run(s) side by side")
+    return 0
+
+
+def _measure(args: argparse.Namespace) -> int:
+    from granmix.studies.calibration import load_calibration, measure_cases, run_costs, write_table
+
+    cfg = load_calibration(args.config)
+    table = measure_cases(cfg, args.workdir)
+    write_table(table, args.output)
+    costs = run_costs(cfg, args.workdir)
+    if args.costs:
+        write_table(costs, args.costs)
+    print(f"{args.output}: {len(table)} bins from {table['case'].nunique()} runs")
+    return 0
+
+
+def _analyse(args: argparse.Namespace) -> tuple[Any, Any, Any]:
+    import pandas as pd
+
+    from granmix.studies.calibration import analyse_table, load_calibration, read_table
+
+    cfg = load_calibration(args.config)
+    result = analyse_table(cfg, read_table(args.bins))
+    costs = pd.read_csv(args.costs) if args.costs else None
+    return cfg, result, costs
+
+
+def _fit(args: argparse.Namespace) -> int:
+    from granmix.studies.calibration import build_set, write_table
+    from granmix.model.coefficients import save_coefficients
+
+    cfg, result, costs = _analyse(args)
+    cset = build_set(cfg, result, config_name=args.config_name or Path(args.config).as_posix(), costs=costs, date=args.date)
+    save_coefficients(cset, args.output)
+    if args.fits:
+        write_table(result["fits"], args.fits)
+    print(f"{args.output}: coefficient set {cset.name!r}, valid for {cset.validity.describe()}")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from granmix.studies.calibration import plot_fits, report_text, write_table
+
+    cfg, result, costs = _analyse(args)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.md").write_text(report_text(cfg, result, costs))
+    write_table(result["fits"], out / "fits.csv")
+    write_table(result["checks"], out / "surface-checks.csv")
+    plot_fits(result, out / "fits.png")
+    print(out / "report.md")
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add ``calibrate`` with its sub-commands to the granmix command line."""
+    p = subparsers.add_parser("calibrate", help="calibrate C_1, C_2 from periodic-chute runs (plan, run, measure, fit, report)")
+    sub = p.add_subparsers(dest="calibrate_command", required=True, metavar="STEP")
+
+    q = sub.add_parser("run", help="render and run every chute of a calibration grid (finished runs are skipped, stopped ones resume)")
+    q.add_argument("config", help="calibration YAML (workflow/schemas/calibration.schema.yaml)")
+    q.add_argument("-w", "--workdir", required=True, help="directory for the run directories, one per case id")
+    q.add_argument("--shard", default="0/1", help="K/N: run only every N-th case starting at K (default 0/1: all)")
+    q.add_argument("--case", action="append", default=[], metavar="ID", help="run only this case id (repeatable)")
+    q.add_argument("--mpi", default=None, help="MPI launcher (default: none for 1 rank, else $GRANMIX_MPI or mpirun)")
+    q.set_defaults(func=_run)
+
+    q = sub.add_parser("plan", help="list the cases of a calibration and the time they take at a given throughput")
+    q.add_argument("config", help="calibration YAML")
+    q.add_argument("--throughput", type=float, default=5.5e6,
+                   help="particle-steps per second of one single-rank run (default 5.5e6: a 3,800-particle chute per CPU-second)")
+    q.add_argument("--jobs", type=int, default=2, help="runs side by side (default 2)")
+    q.add_argument("--list", action="store_true", help="print one line per case")
+    q.set_defaults(func=_plan)
+
+    q = sub.add_parser("measure", help="per-bin c_l, shear rate and w_l of every finished run into one CSV table")
+    q.add_argument("config", help="calibration YAML")
+    q.add_argument("-w", "--workdir", required=True, help="the directory given to `calibrate run`")
+    q.add_argument("-o", "--output", required=True, help="CSV table of bins to write")
+    q.add_argument("--costs", default=None, help="also write the per-run wall time and size to this CSV")
+    q.set_defaults(func=_measure)
+
+    for name, helptext, func in (("fit", "fit the points and the surfaces; write the coefficient set", _fit),
+                                 ("report", "write report.md, fits.csv, surface-checks.csv and fits.png", _report)):
+        q = sub.add_parser(name, help=helptext)
+        q.add_argument("config", help="calibration YAML")
+        q.add_argument("bins", help="CSV table written by `calibrate measure`")
+        q.add_argument("-o", "--output", required=True, help="coefficient YAML to write" if name == "fit" else "report directory")
+        q.add_argument("--costs", default=None, help="per-run cost CSV from `calibrate measure --costs`")
+        if name == "fit":
+            q.add_argument("--fits", default=None, help="also write the per-point fits to this CSV")
+            q.add_argument("--date", default=None, help="provenance date (default: today), YYYY-MM-DD")
+            q.add_argument("--config-name", default=None, help="how the provenance names the configuration (default: the path given)")
+        q.set_defaults(func=func)

@@ -1,0 +1,57 @@
+"""``granmix render`` and ``granmix run``."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import yaml
+
+
+def _parse_set(items: list[str]) -> dict[str, Any]:
+    """Turn ``["species.R_d=2", ...]`` into a nested override mapping."""
+    from granmix.core.errors import ConfigError
+
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected FIELD.PATH=VALUE, e.g. species.R_d=2")
+        key, raw = item.split("=", 1)
+        node = out
+        parts = key.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = yaml.safe_load(raw)
+    return out
+
+
+def _render(args: argparse.Namespace) -> int:
+    from granmix.runs.rundir import render
+
+    out = render(args.scene, args.output, overrides=_parse_set(args.set))
+    print(out)
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from granmix.runs.runner import run
+
+    result = run(args.rundir, ranks=args.ranks, mpi=args.mpi, progress=not args.no_progress)
+    print(f"{args.rundir}: finished {result['steps']} steps in {result['wall_time_s']:.1f} s on {result['ranks']} rank(s)")
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add ``render`` and ``run`` to the granmix command line."""
+    p = subparsers.add_parser("render", help="validate a scene and write its LIGGGHTS run directory")
+    p.add_argument("scene", help="a preset (paper, demo, tiny) or a scene YAML file")
+    p.add_argument("-o", "--output", required=True, help="run directory to write")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="override a field, e.g. species.R_rho=2 (repeatable)")
+    p.set_defaults(func=_render)
+
+    p = subparsers.add_parser("run", help="run LIGGGHTS in a run directory (resumes from the newest restart file)")
+    p.add_argument("rundir", help="a directory written by `granmix render`")
+    p.add_argument("--ranks", type=int, default=1, help="number of MPI ranks (default 1)")
+    p.add_argument("--mpi", default=None, help="MPI launcher command (default: $GRANMIX_MPI or mpirun)")
+    p.add_argument("--no-progress", action="store_true", help="do not draw the progress bar")
+    p.set_defaults(func=_run)

@@ -1,1 +1,0 @@
-"""Command-line front ends, one module per command group (see granmix.cli)."""

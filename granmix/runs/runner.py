@@ -1,0 +1,379 @@
+"""Run LIGGGHTS in a run directory: MPI launch, progress, failure detection, resume.
+
+A run directory (``docs/run-directory.md``) is finished when ``run.json`` exists; it
+is written last and atomically. A run fails with :class:`SimulationError`, carrying
+the tail of the LIGGGHTS log, on any LIGGGHTS ``ERROR`` (lost atoms among them: the
+templates set ``thermo_modify lost error``), a NaN or infinite thermo value, an
+insertion that placed fewer particles than requested, or a non-zero exit.
+
+Running again in a directory whose run was interrupted continues from the newest
+restart file that is known to be complete (the log shows a thermo line at or after
+its step, and LIGGGHTS writes restart files before the thermo line of that step).
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import os
+import re
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from granmix.core.errors import SimulationError
+from granmix.core.io import in_progress_path
+from granmix.runs.rundir import (
+    INPUT,
+    is_finished,
+    load_run,
+    read_run_record,
+    read_segments,
+    write_resume_input,
+    write_run_record,
+    write_segments,
+)
+
+#: Largest accepted shortfall of the inserted particles against those the feed requested.
+#: It is counted in particles: LIGGGHTS fixes the number per insertion event and draws
+#: each particle's species at random, so the inserted mass also carries the random
+#: composition (R_d = 2, R_rho = 4, c_l = 0.1 in the stability battery: 0.12 % short in
+#: particles, 4.5 % in mass).
+MAX_INSERTION_SHORTFALL = 0.02
+LOG_TAIL_LINES = 40
+
+_THERMO = re.compile(r"^\s*(\d+)\s+(\d+)\s+(\S+)\s+(\S+)\s*$")
+_INSERTED = re.compile(r"inserted (\d+) particle templates \(mass (\S+)\) at step (\d+)")
+_TOTAL = re.compile(r"a total of (\d+) particle templates \(mass (\S+)\) inserted so far")
+_LOOP = re.compile(r"^Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+) atoms")
+_SPLIT = re.compile(r"^(Pair|Neigh|Comm|Outpt|Modify|Other)\s+time \(%\) = (\S+)")
+_DANGEROUS = re.compile(r"^Dangerous builds = (\d+)")
+_RESTART = re.compile(r"^restart\.(\d+)\.bin$")
+
+
+def launcher_command(ranks: int, mpi: str | None, liggghts: str, infile: str) -> list[str]:
+    """Command line that starts LIGGGHTS on ``ranks`` MPI ranks.
+
+    Parameters
+    ----------
+    ranks : int
+        Number of MPI ranks; 1 runs the engine without a launcher unless ``mpi`` is given.
+    mpi : str or None
+        Launcher, e.g. ``"mpirun"``, ``"mpiexec"`` or ``"srun"`` (may carry options);
+        ``None`` uses ``$GRANMIX_MPI`` or ``mpirun``.
+    liggghts : str
+        The engine executable.
+    infile : str
+        Input script, relative to the run directory.
+    """
+    engine = [liggghts, "-in", infile, "-log", "none", "-echo", "none"]
+    if mpi is None and ranks == 1:
+        return engine
+    launcher = shlex.split(mpi or os.environ.get("GRANMIX_MPI", "mpirun"))
+    return [*launcher, "-n", str(ranks), *engine]
+
+
+def _mpi_env() -> dict[str, str]:
+    env = dict(os.environ)
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        # Open MPI refuses to start as root unless told twice; other MPIs ignore these.
+        env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+    return env
+
+
+def newest_complete_restart(rundir: Path) -> tuple[int, Path] | None:
+    """The newest restart file whose step the log has passed, or None."""
+    restarts = []
+    for path in (rundir / "restart").glob("restart.*.bin"):
+        match = _RESTART.match(path.name)
+        if match:
+            restarts.append((int(match.group(1)), path))
+    if not restarts:
+        return None
+    logged = _max_logged_step(rundir / "log.liggghts")
+    for step, path in sorted(restarts, reverse=True):
+        if step <= logged and path.stat().st_size > 0:
+            return step, path
+    return None
+
+
+def _max_logged_step(log: Path) -> int:
+    best = -1
+    if not log.exists():
+        return best
+    with log.open(errors="replace") as fh:
+        for line in fh:
+            match = _THERMO.match(line)
+            if match:
+                best = max(best, int(match.group(1)))
+    return best
+
+
+class LogMonitor:
+    """Reads LIGGGHTS screen output line by line and keeps what granmix checks.
+
+    Attributes
+    ----------
+    failure : str or None
+        Why the run must be failed, once a line shows it.
+    step, atoms : int
+        Step and particle count of the newest thermo line.
+    thermo : list of tuple
+        ``(step, atoms)`` of every thermo line.
+    loop, split : dict
+        The closing ``Loop time`` figures and the Pair/Neigh/Comm/Outpt/Other split (s).
+    """
+
+    def __init__(self, steps_total: int) -> None:
+        self.steps_total = steps_total
+        self.tail: collections.deque[str] = collections.deque(maxlen=LOG_TAIL_LINES)
+        self.failure: str | None = None
+        self.step = 0
+        self.atoms = 0
+        self.total_inserted = 0
+        self.total_mass = 0.0
+        self.last_insert_step = -1
+        self.loop: dict[str, float] = {}
+        self.split: dict[str, float] = {}
+        self.dangerous_builds = 0
+        self.thermo: list[tuple[int, int]] = []
+
+    def feed(self, line: str) -> None:
+        self.tail.append(line.rstrip("\n"))
+        text = line.strip()
+        if text.startswith("ERROR") and self.failure is None:
+            self.failure = f"LIGGGHTS reported an error: {text}"
+        elif "Less insertions than requested" in text and self.failure is None:
+            self.failure = "the insertion placed fewer particles than requested (the feed region is blocked or too small)"
+        match = _THERMO.match(line)
+        if match:
+            self.step = int(match.group(1))
+            self.atoms = int(match.group(2))
+            self.thermo.append((self.step, self.atoms))
+            values = [match.group(3), match.group(4)]
+            if self.failure is None and any(not math.isfinite(_to_float(v)) for v in values):
+                self.failure = f"a thermo value is not finite at step {self.step}: {text}"
+            return
+        if (m := _INSERTED.search(text)) is not None:
+            self.last_insert_step = int(m.group(3))
+        elif (m := _TOTAL.search(text)) is not None:
+            self.total_inserted, self.total_mass = int(m.group(1)), float(m.group(2))
+        elif (m := _LOOP.match(text)) is not None:
+            self.loop = {"loop_time_s": float(m.group(1)), "procs": int(m.group(2)), "steps": int(m.group(3)), "atoms": int(m.group(4))}
+        elif (m := _SPLIT.match(text)) is not None:
+            self.split[m.group(1)] = float(m.group(2))
+        elif (m := _DANGEROUS.match(text)) is not None:
+            self.dangerous_builds += int(m.group(1))
+
+
+def _to_float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan
+
+
+def _progress_bar(total: int, initial: int, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        return None
+    return tqdm(total=total, initial=initial, unit="step", unit_scale=True, dynamic_ncols=True, file=sys.stderr, desc="LIGGGHTS")
+
+
+def _stream(proc: subprocess.Popen[str], log: Any, seg: LogMonitor, bar: Any, book: dict[str, Any]) -> None:
+    last_save = 0.0
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        log.write(line)
+        before = seg.step
+        seg.feed(line)
+        if bar is not None and seg.step > before:
+            bar.update(seg.step - max(before, bar.n))
+        now = time.monotonic()
+        if now - last_save > 1.0:
+            log.flush()
+            book["current"].update(step=seg.step, wall_s=now - book["t0"])
+            write_segments(book["rundir"], book["segments"] + [book["current"]])
+            last_save = now
+        if seg.failure is not None:
+            proc.send_signal(signal.SIGTERM)
+            break
+
+
+def run(
+    rundir: str | Path,
+    *,
+    ranks: int = 1,
+    mpi: str | None = None,
+    liggghts: str = "liggghts",
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run (or continue) the LIGGGHTS job of a run directory and check its output.
+
+    Parameters
+    ----------
+    rundir : str or Path
+        A directory written by :func:`granmix.scenes.heap.render`.
+    ranks : int
+        Number of MPI ranks.
+    mpi : str, optional
+        MPI launcher (see :func:`launcher_command`).
+    liggghts : str
+        LIGGGHTS executable.
+    progress : bool
+        Draw a progress bar with ETA on standard error.
+
+    Returns
+    -------
+    dict
+        The content of ``run.json``: wall time (s), ranks, steps, inserted particles
+        and mass (kg), expected mass, LIGGGHTS timing split.
+
+    Raises
+    ------
+    SimulationError
+        When LIGGGHTS fails, with the tail of its log.
+    """
+    from granmix.scenes.engine import render_input
+
+    out = Path(rundir)
+    if is_finished(out):
+        return read_run_record(out)
+    scene, derived = load_run(out)
+    if ranks < 1:
+        raise SimulationError(f"ranks = {ranks}: at least one MPI rank is needed")
+    segments = read_segments(out)
+    resume = newest_complete_restart(out)
+    if resume is None:
+        infile, start_step = INPUT, 0
+    else:
+        start_step = resume[0]
+        text = render_input(scene, derived, resume_from=str(resume[1].relative_to(out)))
+        infile = write_resume_input(out, text).name
+    cmd = launcher_command(ranks, mpi, liggghts, infile)
+    seg = LogMonitor(derived["steps_total"])
+    book: dict[str, Any] = {
+        "t0": time.monotonic(),
+        "rundir": out,
+        "segments": segments,
+        "current": {"start_step": start_step, "step": start_step, "wall_s": 0.0, "ranks": ranks},
+    }
+    bar = _progress_bar(derived["steps_total"], start_step, progress)
+    with (out / "log.liggghts").open("a") as log:
+        log.write(f"# granmix run: {' '.join(cmd)} (from step {start_step})\n")
+        log.flush()
+        try:
+            proc = subprocess.Popen(cmd, cwd=out, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, encoding="utf-8", errors="replace", env=_mpi_env(), bufsize=1)
+        except FileNotFoundError as err:
+            raise SimulationError(f"cannot start {cmd[0]!r}: {err}; run `make setup` to install LIGGGHTS and Open MPI") from err
+        try:
+            _stream(proc, log, seg, bar, book)
+        finally:
+            try:
+                code = proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                code = proc.wait()
+            if bar is not None:
+                bar.close()
+    book["current"].update(step=seg.step, wall_s=time.monotonic() - book["t0"])
+    segments = segments + [book["current"]]
+    write_segments(out, segments)
+    tail = "\n".join(seg.tail)
+    if seg.failure is not None:
+        raise SimulationError(f"{out}: {seg.failure}", tail)
+    if code != 0:
+        raise SimulationError(f"{out}: LIGGGHTS exited with code {code}", tail)
+    if not seg.loop or seg.step < derived["steps_total"]:
+        raise SimulationError(f"{out}: LIGGGHTS stopped at step {seg.step} of {derived['steps_total']} without an error message", tail)
+    expected = expected_inserted_mass(derived, seg.last_insert_step)
+    requested = expected_inserted_particles(derived, seg.last_insert_step)
+    shortfall = 1.0 - seg.total_inserted / requested if requested > 0 else 0.0
+    if shortfall > MAX_INSERTION_SHORTFALL:
+        raise SimulationError(
+            f"{out}: the feed fell short: {seg.total_inserted} particles inserted of {requested:.1f} requested "
+            f"({shortfall:.1%} short, at most {MAX_INSERTION_SHORTFALL:.0%} allowed)",
+            tail,
+        )
+    if scene["outputs"]["compress_dumps"]:
+        compress_dumps(out / "post")
+    result = {
+        "status": "complete",
+        "wall_time_s": sum(s["wall_s"] for s in segments),
+        "ranks": ranks,
+        "steps": seg.step,
+        "simulated_time_s": seg.step * derived["dt"],
+        "segments": segments,
+        "particles": seg.atoms,
+        "inserted_particles": seg.total_inserted,
+        "inserted_mass_kg": seg.total_mass,
+        "expected_mass_kg": expected,
+        "dangerous_builds": seg.dangerous_builds,
+        "last_segment": {**seg.loop, "split_percent": seg.split},
+        "command": cmd,
+    }
+    write_run_record(out, result)
+    return result
+
+
+def compress_dumps(post: Path) -> list[Path]:
+    """Gzip every finished ``dump.*.liggghts`` in ``post`` (atomically, one by one)."""
+    import gzip
+    import shutil
+
+    written = []
+    for path in sorted(post.glob("dump.*.liggghts")):
+        target = path.with_name(path.name + ".gz")
+        tmp = in_progress_path(target)
+        with path.open("rb") as src, gzip.open(tmp, "wb", compresslevel=3) as dst:
+            shutil.copyfileobj(src, dst)
+        os.replace(tmp, target)
+        path.unlink()
+        written.append(target)
+    return written
+
+
+def expected_inserted_mass(derived: dict[str, Any], last_insert_step: int) -> float:
+    """Mass the feed should have inserted up to and including ``last_insert_step``, kg.
+
+    LIGGGHTS inserts at steps ``1, 1 + k, 1 + 2k, ...`` (``k = insert_every``), each
+    event carrying ``massrate * k * dt``.
+    """
+    if last_insert_step < 0:
+        return 0.0
+    k = derived["insert_every"]
+    events = (last_insert_step - 1) // k + 1
+    return derived["feed_mass_rate"] * k * derived["dt"] * events
+
+
+def expected_inserted_particles(derived: dict[str, Any], last_insert_step: int) -> float:
+    """Number of particles the feed requested up to and including ``last_insert_step``.
+
+    ``fix insert/rate/region`` divides each event's mass ``massrate * k * dt`` by the
+    distribution's expected particle mass ``1 / sum(w_i / m_i)`` (mass fractions ``w_i``
+    and masses ``m_i`` of the templates).
+    """
+    if last_insert_step < 0:
+        return 0.0
+    inverse = sum(
+        t["mass_fraction"] / (s["density"] * math.pi / 6.0 * (2.0 * t["radius"]) ** 3)
+        for s in derived["species"] for t in s["templates"]
+    )
+    k = derived["insert_every"]
+    events = (last_insert_step - 1) // k + 1
+    return derived["feed_mass_rate"] * k * derived["dt"] * inverse * events
+
+
+def read_log_lines(rundir: str | Path) -> Iterable[str]:
+    """Lines of a run directory's LIGGGHTS log (all segments)."""
+    with (Path(rundir) / "log.liggghts").open(errors="replace") as fh:
+        yield from fh

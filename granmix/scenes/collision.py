@@ -1,0 +1,200 @@
+"""Check in LIGGGHTS itself that the contact constants do what they promise.
+
+:func:`measure_collision` renders ``templates/collision.liggghts.j2`` for one type
+pair of a scene, with the scene's own contact matrix, runs a head-on collision with
+a fine time step and reads the contact duration (s) and restitution back from the
+engine's per-step output.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from granmix.core.errors import ConfigError, SimulationError
+
+
+@dataclass(frozen=True)
+class CollisionResult:
+    """What one measured binary collision gave.
+
+    Attributes
+    ----------
+    pair : tuple of str
+        The species of the two partners (``"wall"`` for a wall).
+    t_c : float
+        Measured contact duration, s.
+    restitution : float
+        Measured normal restitution coefficient.
+    t_c_requested, restitution_requested : float
+        The scene's values, s and dimensionless.
+    dt : float
+        Time step of the measurement, s.
+    """
+
+    pair: tuple[str, str]
+    t_c: float
+    restitution: float
+    t_c_requested: float
+    restitution_requested: float
+    dt: float
+
+    @property
+    def t_c_error(self) -> float:
+        """Relative error of the contact duration."""
+        return self.t_c / self.t_c_requested - 1.0
+
+    @property
+    def restitution_error(self) -> float:
+        """Relative error of the restitution coefficient."""
+        return self.restitution / self.restitution_requested - 1.0
+
+
+def _plate_stl(path: Path, half: float) -> None:
+    """A square plate in the plane x = 0, normal +x, side 2 * half (m)."""
+    v = [(0.0, -half, -half), (0.0, half, -half), (0.0, half, half), (0.0, -half, half)]
+    lines = ["solid plate"]
+    for tri in ((0, 1, 2), (0, 2, 3)):
+        lines += ["  facet normal 1 0 0", "    outer loop"]
+        lines += [f"      vertex {v[k][0]:.9e} {v[k][1]:.9e} {v[k][2]:.9e}" for k in tri]
+        lines += ["    endloop", "  endfacet"]
+    lines.append("endsolid plate")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def measure_collision(
+    scene: Mapping[str, Any],
+    pair: tuple[str, str],
+    *,
+    steps_per_collision: int = 1000,
+    speed: float = 0.1,
+    wall: str = "primitive",
+    liggghts: str = "liggghts",
+    workdir: str | Path | None = None,
+) -> CollisionResult:
+    """Run one head-on collision in LIGGGHTS and measure its duration and restitution.
+
+    Parameters
+    ----------
+    scene : mapping
+        A resolved scene (:func:`granmix.scenes.layering.load_scene`); its contact matrix is used.
+    pair : tuple of str
+        ``("small", "large")``, ``("large", "large")``, ``("small", "wall")``, ...
+    steps_per_collision : int
+        ``t_c / dt`` of the measurement; fine by default so the step does not limit it.
+    speed : float
+        Approach speed, m/s.
+    wall : str
+        ``"primitive"`` (a LIGGGHTS plane) or ``"mesh"`` (an STL plate), for wall pairs.
+    liggghts : str
+        LIGGGHTS executable.
+    workdir : str or Path, optional
+        Directory to run in (a temporary one by default).
+    """
+    from granmix.scenes.heap import derive
+    from granmix.scenes.engine import environment
+
+    derived = derive(scene)
+    by_species = {s["species"]: s for s in derived["species"]}
+    for name in pair:
+        if name != "wall" and name not in by_species:
+            raise ConfigError(f"pair {pair}: species {name!r} is not in this scene (present: {', '.join(by_species)})")
+    if pair[0] == "wall":
+        pair = (pair[1], pair[0])
+    if pair[0] == "wall":
+        raise ConfigError("pair ('wall', 'wall'): a wall cannot collide with a wall")
+    if wall not in ("primitive", "mesh"):
+        raise ConfigError(f"wall = {wall!r}: must be 'primitive' or 'mesh'")
+    t_c = scene["contacts"]["t_c"]
+    dt = t_c / steps_per_collision
+    ctx_derived = dict(derived, dt=dt)
+    a = by_species[pair[0]]
+    r_a = 0.5 * a["diameter"]
+    gap0 = 0.2 * r_a
+    if pair[1] == "wall":
+        particles = [{"type": a["type"], "x": r_a + gap0, "diameter": a["diameter"], "density": a["density"], "vx": -speed}]
+        lo, hi = (-4 * r_a, -4 * r_a, -4 * r_a), (6 * r_a, 4 * r_a, 4 * r_a)
+        use_wall = wall
+    else:
+        b = by_species[pair[1]]
+        r_b = 0.5 * b["diameter"]
+        particles = [
+            {"type": a["type"], "x": -(r_a + 0.5 * gap0), "diameter": a["diameter"], "density": a["density"], "vx": 0.5 * speed},
+            {"type": b["type"], "x": r_b + 0.5 * gap0, "diameter": b["diameter"], "density": b["density"], "vx": -0.5 * speed},
+        ]
+        size = 6 * max(r_a, r_b)
+        lo, hi = (-size, -size, -size), (size, size, size)
+        use_wall = "none"
+    # LIGGGHTS wants atom type 1 present: a resting spectator far from the collision.
+    spectator = []
+    if min(p["type"] for p in particles) > 1:
+        first = next(s for s in derived["species"] if s["type"] == 1)
+        spectator = [{"type": 1, "x": 0.8 * hi[0], "diameter": first["diameter"], "density": first["density"], "vx": 0.0}]
+    # Run long enough to approach, collide and separate: gap / speed plus twice t_c.
+    steps = int(math.ceil((gap0 / speed + 2.5 * t_c) / dt))
+    context = {"box_lo": lo, "box_hi": hi, "wall": use_wall, "particles": particles + spectator, "steps": steps}
+    text = environment().get_template("collision.liggghts.j2").render(scene=scene, d=ctx_derived, c=context, resume_from=None)
+    with tempfile.TemporaryDirectory(prefix="granmix-collision-") as tmp:
+        where = Path(workdir) if workdir is not None else Path(tmp)
+        where.mkdir(parents=True, exist_ok=True)
+        (where / "in.collision").write_text(text)
+        if use_wall == "mesh":
+            _plate_stl(where / "plate.stl", 3 * r_a)
+        proc = subprocess.run(
+            [liggghts, "-in", "in.collision", "-log", "none", "-echo", "none"],
+            cwd=where, capture_output=True, text=True, check=False,
+        )
+        output = proc.stdout + proc.stderr
+    if proc.returncode != 0 or "ERROR" in output:
+        raise SimulationError(f"collision run for pair {pair} failed (exit {proc.returncode})", "\n".join(output.splitlines()[-30:]))
+    rows = _thermo_rows(output, 1 + 2 * len(particles + spectator))
+    radii = [0.5 * p["diameter"] for p in particles]
+    series = []
+    for row in rows:
+        if len(particles) == 2:
+            overlap = (radii[0] + radii[1]) - (row[3] - row[1])
+            rel_v = row[4] - row[2]
+        else:
+            overlap = radii[0] - row[1]
+            rel_v = -row[2]
+        series.append((row[0] * dt, overlap, rel_v))
+    touching = [k for k, (_, overlap, _) in enumerate(series) if overlap > 0.0]
+    if not touching:
+        raise SimulationError(f"collision run for pair {pair}: the particles never touched", "\n".join(output.splitlines()[-30:]))
+    first, last = touching[0], touching[-1]
+    if first == 0 or last == len(series) - 1:
+        raise SimulationError(f"collision run for pair {pair}: the run did not cover the whole contact")
+    # Contact start and end where the overlap crosses zero, interpolated between steps.
+    start = _crossing(series[first - 1], series[first])
+    end = _crossing(series[last], series[last + 1])
+    duration = end - start
+    restitution = abs(series[-1][2] / series[0][2])
+    return CollisionResult(
+        pair=(pair[0], pair[1]), t_c=duration, restitution=restitution,
+        t_c_requested=t_c, restitution_requested=scene["contacts"]["restitution"], dt=dt,
+    )
+
+
+def _crossing(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
+    """Time (s) at which the overlap passes zero between samples a and b (linear)."""
+    (t0, d0, _), (t1, d1, _) = a, b
+    return t0 + (t1 - t0) * d0 / (d0 - d1)
+
+
+def _thermo_rows(output: str, ncols: int) -> list[list[float]]:
+    rows = []
+    for line in output.splitlines():
+        parts = line.split()
+        if len(parts) != ncols:
+            continue
+        try:
+            values = [float(p) for p in parts]
+        except ValueError:
+            continue
+        rows.append(values)
+    return rows

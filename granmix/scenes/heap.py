@@ -1,0 +1,128 @@
+"""The bounded heap of the source study as a scene type (physics brief §4).
+
+:func:`derive` computes every number the engine needs (types, masses, contact
+matrices, time step, feed rates, geometry) in Python; the Jinja2 template
+``templates/heap.liggghts.j2`` only places them. :data:`HEAP` is the heap's
+:class:`~granmix.scenes.protocol.SceneType`: its run directory adds the inclined
+bottom as ``meshes/bottom.stl``, and its dumps are measured by the deposit analysis.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from granmix.scenes.engine import DUMP_COLUMNS, engine_block, feed_species, liggghts_primes
+from granmix.scenes.geometry import bottom_stl_text, scene_layout
+from granmix.scenes.layering import load_scene
+from granmix.scenes.protocol import SceneType, Work
+
+#: Dotted scene fields that identify a heap case in tables.
+KEY_FIELDS: tuple[str, ...] = ("species.R_d", "species.R_rho", "feed.c_l")
+
+
+def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
+    """Every number a heap scene's LIGGGHTS input needs.
+
+    Parameters
+    ----------
+    scene : mapping
+        A resolved scene (see :func:`granmix.scenes.layering.load_scene`).
+
+    Returns
+    -------
+    dict
+        Plain data (JSON-serialisable); the keys documented in ``docs/run-directory.md``
+        and the template context.
+    """
+    sp, geo, feed, con, run = (scene[k] for k in ("species", "geometry", "feed", "contacts", "run"))
+    species = feed_species(scene)
+    d_max = max(t["radius"] for s in species for t in s["templates"]) * 2.0
+    engine = engine_block(scene, species)
+    dt = engine["dt"]
+
+    layout = scene_layout(scene, d_max)
+    solid_rate = feed["packing_fraction"] * feed["q"] * geo["gap"]
+    mean_density = sum(s["volume_fraction"] * s["density"] for s in species)
+    mass_rate = solid_rate * mean_density
+    primes = liggghts_primes(run["seed"], 2 + sum(len(s["templates"]) for s in species))
+    d_min = min(t["radius"] for s in species for t in s["templates"]) * 2.0
+    return {
+        "template": "heap.liggghts.j2",
+        "types": {str(s["type"]): {"species": s["species"], "diameter": s["diameter"], "density": s["density"]} for s in species},
+        "species": species,
+        **engine,
+        "insert_every": max(1, round(feed["insert_interval"] / dt)),
+        "heap_length": geo["width"],
+        "geometry": layout.as_dict(),
+        "bottom": {"angle_deg": geo["bottom_angle"], "z_at_feed": layout.z_at_feed, "z_at_end": layout.z_at_end},
+        "feed_mass_fraction_large": next((s["mass_fraction"] for s in species if s["species"] == "large"), 0.0),
+        "feed_volume_rate": solid_rate,
+        "feed_mass_rate": mass_rate,
+        "d_max": d_max,
+        "d_min": d_min,
+        "skin": 0.5 * d_min,
+        "seeds": primes,
+        "dump_columns": list(DUMP_COLUMNS) + (["radius"] if sp["size_spread"] > 0 else []),
+    }
+
+
+def heap_geometry_from(derived: Mapping[str, Any]) -> Any:
+    """Rebuild the :class:`granmix.scenes.geometry.HeapGeometry` stored in ``derived``."""
+    from granmix.scenes.geometry import HeapGeometry
+
+    g = dict(derived["geometry"])
+    for key in ("box_lo", "box_hi", "feed_lo", "feed_hi"):
+        g[key] = tuple(g[key])
+    return HeapGeometry(**g)
+
+
+def files(scene: Mapping[str, Any], derived: Mapping[str, Any]) -> dict[str, str]:
+    """The heap's extra run-directory file: the inclined bottom as an ASCII STL."""
+    return {"meshes/bottom.stl": bottom_stl_text(heap_geometry_from(derived))}
+
+
+def expected_particles(scene: Mapping[str, Any]) -> int:
+    """Particles fed over the whole run: fed solid volume over mean particle volume.
+
+    ``phi q T duration * (c_l / v_l + (1 - c_l) / v_s)``, the solid volume (packing
+    fraction times the 2D feed rate times the gap times the duration) divided among
+    particle volumes ``v = pi d^3 / 6`` in the feed's volume shares.
+    """
+    sp, geo, feed, run = (scene[k] for k in ("species", "geometry", "feed", "run"))
+    d_s = float(sp["d_s"])
+    d_l = float(sp["R_d"]) * d_s
+    c_l = float(feed["c_l"])
+    v_s, v_l = math.pi / 6.0 * d_s**3, math.pi / 6.0 * d_l**3
+    solid = float(feed["packing_fraction"]) * float(feed["q"]) * float(geo["gap"]) * float(run["duration"])
+    return int(round(solid * (c_l / v_l + (1.0 - c_l) / v_s)))
+
+
+def work(scene: Mapping[str, Any]) -> Work:
+    """Expected work of a heap run: the heap fills linearly, so on average it holds
+    half its final particles: ``particles * steps / 2`` particle-steps.
+
+    >>> w = work(load_scene("demo"))
+    >>> 5000 < w.particles < 12000, w.steps
+    (True, 100000)
+    """
+    con, run = scene["contacts"], scene["run"]
+    dt = float(con["t_c"]) / int(run["steps_per_collision"])
+    steps = int(math.ceil(float(run["duration"]) / dt - 1e-9))
+    particles = expected_particles(scene)
+    return Work(particles=particles, steps=steps, particle_steps=0.5 * particles * steps)
+
+
+#: The bounded heap as a scene type.
+HEAP = SceneType(
+    name="heap",
+    schema="scene",
+    load=load_scene,
+    derive=derive,
+    files=files,
+    work=work,
+    analysis="deposit",
+    key_fields=KEY_FIELDS,
+)

@@ -1,0 +1,181 @@
+"""Coefficient sets: file format, provenance, interpolation, validity range."""
+
+from __future__ import annotations
+
+import copy
+import warnings
+
+import numpy as np
+import pytest
+import yaml
+
+from granmix.model.coefficients import CoefficientSet, Validity, load_coefficients, save_coefficients, schema_path
+from granmix.core.errors import ConfigError, ModelError, ValidityRangeWarning
+
+PROV = {"source": "synthetic test set", "method": "closed form", "date": "2026-12-13", "engine": "none", "scene": "none"}
+# c_l,eq = 0.1 + 0.5 ln R_rho - ln R_d with C_2 = 0.5
+A, B, K, C2 = 0.1, 0.5, 1.0, 0.5
+
+
+def c_eq_exact(R_d, R_rho):
+    return A + B * np.log(R_rho) - K * np.log(R_d)
+
+
+def polynomial_set() -> CoefficientSet:
+    return CoefficientSet.polynomial([[-C2 * A, -C2 * B], [C2 * K, 0.0]], [[C2]], PROV, Validity((1.0, 3.0), (0.1, 10.0), (0.0, 1.0)))
+
+
+def document() -> dict:
+    rd = [1.0, 1.5, 2.0, 3.0]
+    rr = [0.1, 0.5, 1.0, 3.0, 10.0]
+    LR, LP = np.meshgrid(np.log(rd), np.log(rr), indexing="ij")
+    return {
+        "format": "granmix-coefficients/1",
+        "name": "grid-test",
+        "provenance": dict(PROV),
+        "validity": {"R_d": [1.0, 3.0], "R_rho": [0.1, 10.0], "c_l": [0.05, 0.95]},
+        "surface": {
+            "kind": "grid",
+            "interpolation": "spline-ln",
+            "R_d": rd,
+            "R_rho": rr,
+            "C_1": (-C2 * (A + B * LP - K * LR)).tolist(),
+            "C_2": np.full(LR.shape, C2).tolist(),
+        },
+    }
+
+
+def test_polynomial_surface_matches_closed_form():
+    cs = polynomial_set()
+    rd = np.array([1.0, 1.3, 2.2, 3.0])
+    rr = np.array([0.1, 1.0, 2.5, 10.0])
+    C1, C2_ = cs.evaluate(rd, rr)
+    np.testing.assert_allclose(-C1 / C2_, c_eq_exact(rd, rr), rtol=0, atol=1e-14)
+
+
+def test_grid_surface_reproduces_a_function_linear_in_the_logs():
+    cs = CoefficientSet.from_dict(document())
+    rd, rr = np.meshgrid(np.linspace(1.0, 3.0, 7), np.geomspace(0.1, 10.0, 9))
+    C1, C2_ = cs.evaluate(rd, rr)
+    np.testing.assert_allclose(-C1 / C2_, c_eq_exact(rd, rr), atol=1e-12)
+    assert C1.shape == rd.shape
+
+
+def test_grid_spline_is_smooth_between_nodes():
+    doc = document()
+    rd = np.array(doc["surface"]["R_d"])
+    rr = np.array(doc["surface"]["R_rho"])
+    LR, LP = np.meshgrid(np.log(rd), np.log(rr), indexing="ij")
+    doc["surface"]["C_1"] = (np.sin(LR) * np.cos(LP)).tolist()
+    cs = CoefficientSet.from_dict(doc)
+    x = np.linspace(1.0, 3.0, 401)
+    C1, _ = cs.evaluate(x, np.full_like(x, 0.7))
+    second = np.diff(C1, 2)
+    assert np.max(np.abs(second)) < 1e-3  # no kinks at the nodes
+
+
+def test_yaml_round_trip(tmp_path):
+    cs = CoefficientSet.from_dict(document(), origin="doc")
+    path = save_coefficients(cs, tmp_path / "set.yaml")
+    again = load_coefficients(path)
+    assert again.provenance == cs.provenance
+    assert again.validity == cs.validity
+    np.testing.assert_allclose(again.evaluate(1.7, 2.0), cs.evaluate(1.7, 2.0))
+    assert "source: synthetic test set" in again.describe()
+
+
+@pytest.mark.parametrize("field", ["source", "method", "date", "engine", "scene"])
+def test_missing_provenance_is_refused(tmp_path, field):
+    doc = document()
+    del doc["provenance"][field]
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError) as err:
+        load_coefficients(path)
+    assert str(path) in str(err.value) and "provenance" in str(err.value) and field in str(err.value)
+
+
+def test_empty_provenance_and_bad_date_are_refused():
+    doc = document()
+    doc["provenance"]["source"] = "  "
+    with pytest.raises(ConfigError, match="provenance.source"):
+        CoefficientSet.from_dict(doc, origin="f.yaml")
+    doc = document()
+    doc["provenance"]["date"] = "2026-13-45"
+    with pytest.raises(ConfigError, match="provenance.date"):
+        CoefficientSet.from_dict(doc, origin="f.yaml")
+
+
+def test_inconsistent_grid_is_refused():
+    doc = document()
+    doc["surface"]["C_2"] = doc["surface"]["C_2"][:-1]
+    with pytest.raises(ConfigError, match=r"surface.C_2 has shape \(3, 5\).*\(4, 5\)"):
+        CoefficientSet.from_dict(doc, origin="f.yaml")
+    doc = document()
+    doc["surface"]["R_rho"] = [0.1, 1.0, 0.5, 3.0, 10.0]
+    with pytest.raises(ConfigError, match="surface.R_rho must hold at least 2 strictly increasing"):
+        CoefficientSet.from_dict(doc, origin="f.yaml")
+
+
+def test_validity_outside_grid_and_unknown_fields_are_refused():
+    doc = document()
+    doc["validity"]["R_d"] = [1.0, 4.0]
+    with pytest.raises(ConfigError, match="outside the grid"):
+        CoefficientSet.from_dict(doc, origin="f.yaml")
+    doc = document()
+    doc["surface"]["C3"] = [[0.0]]
+    with pytest.raises(ConfigError, match="f.yaml: surface"):
+        CoefficientSet.from_dict(doc, origin="f.yaml")
+    doc = document()
+    doc["validity"]["c_l"] = [0.0, 1.5]
+    with pytest.raises(ConfigError, match="validity.c_l"):
+        CoefficientSet.from_dict(doc, origin="f.yaml")
+
+
+def test_not_a_mapping_and_missing_file(tmp_path):
+    p = tmp_path / "list.yaml"
+    p.write_text("- 1\n- 2\n")
+    with pytest.raises(ConfigError, match="mapping at top level"):
+        load_coefficients(p)
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_coefficients(tmp_path / "absent.yaml")
+
+
+def test_outside_validity_warns_and_inside_does_not():
+    cs = CoefficientSet.from_dict(document())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ValidityRangeWarning)
+        cs.evaluate(1.5, 2.0, c_l=0.5)
+    with pytest.warns(ValidityRangeWarning, match="outside its validity range"):
+        cs.evaluate(1.5, 2.0, c_l=0.99)
+    with pytest.warns(ValidityRangeWarning):
+        cs.evaluate(1.5, 20.0)
+    assert bool(cs.outside(1.5, 20.0))
+
+
+def test_bad_ratios_are_refused():
+    cs = polynomial_set()
+    with pytest.raises(ModelError, match="R_d must be >= 1"):
+        cs.evaluate(0.9, 1.0)
+    with pytest.raises(ModelError, match="R_rho must be > 0"):
+        cs.evaluate(1.5, 0.0)
+
+
+def test_schema_describes_every_field_and_forbids_extras():
+    schema = yaml.safe_load(schema_path().read_text())
+
+    def walk(node, path):
+        if isinstance(node, dict):
+            if node.get("type") == "object":
+                assert node.get("additionalProperties") is False, path
+            for name, sub in node.get("properties", {}).items():
+                assert "description" in sub, f"{path}.{name} has no description"
+                walk(sub, f"{path}.{name}")
+            for i, sub in enumerate(node.get("oneOf", [])):
+                walk(sub, f"{path}[{i}]")
+
+    walk(schema, "")
+    doc = copy.deepcopy(document())
+    doc["extra"] = 1
+    with pytest.raises(ConfigError, match="Additional properties"):
+        CoefficientSet.from_dict(doc)

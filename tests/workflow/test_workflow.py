@@ -1,0 +1,219 @@
+"""The Snakemake workflow: lint, DAGs, early refusal, a real run killed and resumed, figures, report.
+
+Workflows run in temporary working directories (``snakemake --directory``), so the
+repository's own ``results/`` is never touched. The real run uses the test grid
+(``workflow/config/test.yaml``: three tiny heaps on two ranks).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from granmix.grids.cases import load_grid
+from granmix.runs.runner import newest_complete_restart
+
+REPO = Path(__file__).resolve().parents[2]
+SNAKEMAKE = Path(sys.executable).with_name("snakemake")
+CONFIGS = REPO / "workflow" / "config"
+TEST_GRID = CONFIGS / "test.yaml"
+
+
+def env() -> dict[str, str]:
+    e = dict(os.environ)
+    if os.geteuid() == 0:  # Open MPI refuses root unless told twice (the runner sets them too)
+        e.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        e.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+    return e
+
+
+def snakemake(workdir: Path, *args: object, config: Path = TEST_GRID, timeout: float = 600) -> subprocess.CompletedProcess[str]:
+    cmd = [SNAKEMAKE, "--snakefile", REPO / "Snakefile", "--directory", workdir]
+    if config is not None:
+        cmd += ["--configfile", config]
+    return subprocess.run([str(c) for c in (*cmd, *args)], env=env(), text=True, timeout=timeout,
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, check=False)
+
+
+def job_counts(output: str) -> dict[str, int]:
+    """The 'Job stats' table of a snakemake run or dry run."""
+    counts: dict[str, int] = {}
+    lines = output.splitlines()
+    try:
+        start = next(i for i, line in enumerate(lines) if line.startswith("Job stats:"))
+    except StopIteration:
+        return counts
+    for line in lines[start + 3:]:
+        m = re.match(r"^(\w+)\s+(\d+)$", line.strip())
+        if not m:
+            break
+        counts[m.group(1)] = int(m.group(2))
+    counts.pop("total", None)
+    return counts
+
+
+def test_lint_reports_nothing(tmp_path: Path) -> None:
+    proc = snakemake(tmp_path, "--lint", config=None)
+    assert proc.returncode == 0, proc.stdout
+    assert "Congratulations, your workflow is in a good condition!" in proc.stdout, proc.stdout
+    assert "Lints for" not in proc.stdout, proc.stdout
+
+
+def test_paper_dry_run_builds_the_full_dag(tmp_path: Path) -> None:
+    proc = snakemake(tmp_path, "-n", config=CONFIGS / "paper.yaml")
+    assert proc.returncode == 0, proc.stdout
+    assert job_counts(proc.stdout) == {"case": 62, "simulate": 62, "analyse": 62, "summary": 1, "offset_map": 2,
+                                       "profiles": 2, "snapshot": 4, "equilibrium_map": 1, "all": 1}
+
+
+def test_default_config_is_the_demo_grid(tmp_path: Path) -> None:
+    proc = snakemake(tmp_path, "-n", config=None)
+    assert proc.returncode == 0, proc.stdout
+    counts = job_counts(proc.stdout)
+    assert counts["simulate"] == len(load_grid(CONFIGS / "demo.yaml").cases) == 8
+
+
+def test_one_figure_runs_only_its_cases(tmp_path: Path) -> None:
+    grid = load_grid(TEST_GRID)
+    snap = grid.series[0].snapshots[0]
+    proc = snakemake(tmp_path, "-n", f"results/test/figures/snapshot-{snap}.png")
+    assert proc.returncode == 0, proc.stdout
+    assert job_counts(proc.stdout) == {"case": 1, "simulate": 1, "snapshot": 1}
+    assert f"wildcards: grid=test, id={snap}" in proc.stdout
+    proc = snakemake(tmp_path, "-n", "results/test/figures/equilibrium-map.pdf")
+    assert job_counts(proc.stdout) == {"equilibrium_map": 1}
+
+
+BAD = [
+    ({"colour": "red"}, "unknown key(s) 'colour' at top level"),
+    ({"ranks": 0}, "ranks = 0: must be >= 1"),
+    ({"coefficients": "missing/coefficients.yaml"}, "coefficients = 'missing/coefficients.yaml': no such file"),
+    ({"series": [{"name": "s", "points": [{"species.R_rho": 50}]}]}, "species.R_rho = 50: must be <="),
+    ({"series": [{"name": "s", "points": [{"species.R_density": 2}]}]}, "unknown key(s) 'R_density' at species"),
+]
+
+
+@pytest.mark.parametrize("change, message", BAD)
+def test_bad_grid_fails_before_any_job(tmp_path: Path, change: dict, message: str) -> None:
+    data = yaml.safe_load(TEST_GRID.read_text())
+    data.update(change)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    work = tmp_path / "work"
+    work.mkdir()
+    proc = snakemake(work, "--cores", "1", config=bad)
+    assert proc.returncode != 0
+    assert str(bad) in proc.stdout and message in proc.stdout, proc.stdout
+    assert not (work / "results").exists()
+
+
+def _resumable_before_half(case_dir: Path) -> bool:
+    restart = newest_complete_restart(case_dir)
+    if restart is None:
+        return False
+    total = json.loads((case_dir / "scene.json").read_text())["derived"]["steps_total"]
+    return 0 < restart[0] <= total // 2
+
+
+def _wait_for_kill_point(work: Path, proc: subprocess.Popen[str], ids: list[str], timeout: float) -> tuple[str, str]:
+    """Wait until one case has finished and another has written a restart file; return (done, running)."""
+    cases = work / "results" / "test" / "cases"
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if proc.poll() is not None:
+            raise AssertionError(f"snakemake ended (exit {proc.returncode}) before it could be killed:\n"
+                                 f"{proc.stdout.read() if proc.stdout else ''}")
+        # finished: analysed, so Snakemake has recorded its simulation as complete
+        done = [i for i in ids if (cases / i / "metrics.json").exists()]
+        # part-way: in the first half of its run, with a restart file the runner would
+        # resume from (its step is in the log)
+        running = [i for i in ids if i not in done and (cases / i / "scene.json").exists()
+                   and _resumable_before_half(cases / i)]
+        if done and running:
+            return done[0], running[0]
+        time.sleep(0.05)
+    raise AssertionError(f"no moment with one case finished and another part-way within {timeout} s")
+
+
+@pytest.mark.liggghts
+@pytest.mark.mpi
+def test_killed_workflow_recomputes_only_unfinished_cases(tmp_path: Path) -> None:
+    """Run the test grid, SIGKILL the whole workflow while a case is part-way, restart it;
+    only unfinished cases run again, the part-way one resumes from its restart file, and
+    the finished workflow has its table, every figure (PNG and PDF) and a report."""
+    # The test grid with runs long enough (1 s simulated, five restart files) to be caught
+    # part-way, on one rank each so that two run side by side.
+    data = yaml.safe_load(TEST_GRID.read_text())
+    data["overrides"] = {"run": {"duration": 1.0}}
+    data["ranks"] = 1
+    config = tmp_path / "test-long.yaml"
+    config.write_text(yaml.safe_dump(data))
+    grid = load_grid(config)
+    ids = list(grid.cases)
+    work = tmp_path / "work"
+    work.mkdir()
+    cmd = [str(SNAKEMAKE), "--snakefile", str(REPO / "Snakefile"), "--directory", str(work),
+           "--configfile", str(config), "--cores", "2"]
+    proc = subprocess.Popen(cmd, env=env(), text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+    try:
+        done, running = _wait_for_kill_point(work, proc, ids, timeout=1200)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    cases = work / "results" / "test" / "cases"
+    finished = {i: (cases / i / "run.json").stat().st_mtime_ns for i in ids if (cases / i / "metrics.json").exists()}
+    assert done in finished and running not in finished
+
+    unlock = snakemake(work, "--unlock", config=config)
+    assert unlock.returncode == 0, unlock.stdout
+    again = snakemake(work, "--cores", "2", "--rerun-incomplete", config=config, timeout=900)
+    assert again.returncode == 0, again.stdout
+    counts = job_counts(again.stdout)
+    # A case whose run.json was written just before the kill, but not yet recorded by
+    # Snakemake, runs again too; it resumes from its last restart file at the end.
+    assert 1 <= counts.get("simulate", 0) <= len(ids) - len(finished), again.stdout
+    for i, mtime in finished.items():
+        assert (cases / i / "run.json").stat().st_mtime_ns == mtime, f"finished case {i} was run again"
+    segments = json.loads((cases / running / "segments.json").read_text())
+    assert len(segments) >= 2 and segments[-1]["start_step"] > 0, segments
+    for i in ids:
+        run = json.loads((cases / i / "run.json").read_text())
+        derived = json.loads((cases / i / "scene.json").read_text())["derived"]
+        assert run["status"] == "complete" and run["steps"] == derived["steps_total"]
+        stepped = sum(seg["step"] - seg["start_step"] for seg in run["segments"])
+        # redone: at most the steps since the last restart file (1/5 of the run), not the whole run
+        assert stepped < 1.5 * derived["steps_total"], (i, run["segments"])
+
+    table = (work / "results" / "test" / "summary.csv").read_text().splitlines()
+    assert table[0].startswith("id,R_d,R_rho,c_l,xbar_l,offset,uncertainty,class,simulated_time_s,wall_time_s")
+    assert sorted(row.split(",")[0] for row in table[1:]) == sorted(ids)
+    for name in grid.figure_files():
+        path = work / name
+        assert path.is_file() and path.stat().st_size > 1000, name
+    assert (work / grid.figure_files()[0]).read_bytes()[:4] == b"\x89PNG"
+
+    nothing = snakemake(work, "-n", config=config)
+    assert "Nothing to be done" in nothing.stdout, nothing.stdout
+
+    # A grown grid runs only its new case.
+    data["series"][0]["points"].append({"species.R_d": 1.25, "species.R_rho": 1})
+    grown = tmp_path / "grown.yaml"
+    grown.write_text(yaml.safe_dump(data))
+    dry = snakemake(work, "-n", config=grown)
+    assert dry.returncode == 0, dry.stdout
+    counts = job_counts(dry.stdout)
+    assert counts["case"] == counts["simulate"] == counts["analyse"] == 1, dry.stdout
+
+    report = snakemake(work, "--report", "report.html", config=config)
+    assert report.returncode == 0, report.stdout
+    assert (work / "report.html").stat().st_size > 10_000
