@@ -46,6 +46,14 @@ else:
     # out of range or a missing coefficient file stops the workflow here, before any job
     # starts, with a message naming the file and the field.
     GRID = load_grid(config, label=", ".join(map(str, workflow.configfiles)) or "--config")
+    # The grid workflow's targets (deposit metrics, offset maps, profiles) measure a heap's
+    # deposit; a chute grid is measured by the calibration (`fit:` configs, target calibrate).
+    if GRID.scene_type != "heap":
+        raise ValueError(
+            f"{GRID.source}: scene_type = {GRID.scene_type!r}: the grid workflow measures heap deposits "
+            "(summary, offset maps); chute runs are measured by a calibration config (docs/calibration.md, "
+            "`snakemake calibrate --configfile ...`)"
+        )
 
     include: "workflow/rules/scenes.smk"
     include: "workflow/rules/simulate.smk"

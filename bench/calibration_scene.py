@@ -22,7 +22,6 @@ at one feed sees only concentrations near its feed.
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import sys
@@ -98,7 +97,9 @@ def chute(run_dir: Path, spacing: float = 0.1, t_start: float = 0.5) -> dict[str
 
 
 def _summary(kind: str, run_dir: Path, info: float, n: int, c_lo: float, c_hi: float) -> dict[str, float]:
-    run = json.loads((run_dir / "run.json").read_text())
+    from granmix.runs.rundir import read_run_record
+
+    run = read_run_record(run_dir)
     ps = _particle_steps(run_dir)
     wall_h = run["wall_time_s"] / 3600.0
     return {"kind": kind, "run": run_dir.name, "bins": n, "c_l_lo": c_lo, "c_l_hi": c_hi, "info": info,
@@ -107,12 +108,11 @@ def _summary(kind: str, run_dir: Path, info: float, n: int, c_lo: float, c_hi: f
 
 
 def _run_defaults(work: Path) -> list[str]:
-    from granmix.scenes.chute import render as render_chute
+    from granmix.runs.rundir import render
     from granmix.runs.runner import run
-    from granmix.runs.rundir import render as render_heap
 
-    heap_dir = render_heap("demo", work / "heap")
-    chute_dir = render_chute({"species": {"R_d": 1.5, "R_rho": 1.0}, "mixture": {"c_l": 0.25}}, work / "chute")
+    heap_dir = render("demo", work / "heap")
+    chute_dir = render({"species": {"R_d": 1.5, "R_rho": 1.0}, "mixture": {"c_l": 0.25}}, work / "chute", scene_type="chute")
     for d in (heap_dir, chute_dir):
         run(d, progress=False)
     return [str(heap_dir), str(chute_dir)]

@@ -56,6 +56,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2 if isinstance(err, ValueError) else 1
     return int(result or 0)
 
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

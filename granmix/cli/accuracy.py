@@ -55,9 +55,9 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``granmix accuracy``; returns the exit code."""
-    from granmix.studies import accuracy as acc
+    from granmix.studies.accuracy.study import load_study
 
-    study = acc.load_study(args.study)
+    study = load_study(args.study)
     if args.action == "plan":
         from granmix.scenes.cost import estimate_cost
 
@@ -70,26 +70,31 @@ def run(args: argparse.Namespace) -> int:
             print(f"{r.id}  point {r.point}  heap {r.heap}  axes {','.join(r.axes)}  "
                   f"~{c.particles} particles, {c.steps} steps{flag}")
         return 0
+    from granmix.studies.accuracy.measure import measure_run
+    from granmix.studies.accuracy.runs import simulate, write_run_dir
+
     if args.action == "render":
-        out = acc.write_run_dir(study.run(args.run_id), study.run_dir(args.run_id, args.root))
+        out = write_run_dir(study.run(args.run_id), study.run_dir(args.run_id, args.root))
         print(out)
         return 0
     if args.action == "simulate":
-        info = acc.simulate(study, args.run_id, root=args.root, ranks=args.ranks, mpi=args.mpi)
+        info = simulate(study, args.run_id, root=args.root, ranks=args.ranks, mpi=args.mpi)
         print(f"{args.run_id}: {info['simulated_time_s']:g} s simulated in {info['wall_time_s']:.0f} s "
               f"on {info['ranks']} rank(s), {info['particles']} particles")
         return 0
     if args.action == "measure":
-        rec = acc.measure_run(study, args.run_id, root=args.root, allow_unfinished=args.allow_unfinished)
+        rec = measure_run(study, args.run_id, root=args.root, allow_unfinished=args.allow_unfinished)
         _print_record(rec)
         return 0
     if args.action == "run":
         ids = args.run_ids or [r.id for r in study.runs]
         for rid in ids:
-            acc.simulate(study, rid, root=args.root, ranks=args.ranks, mpi=args.mpi)
-            _print_record(acc.measure_run(study, rid, root=args.root))
+            simulate(study, rid, root=args.root, ranks=args.ranks, mpi=args.mpi)
+            _print_record(measure_run(study, rid, root=args.root))
         return 0
-    summary = acc.report(study, root=args.root, outdir=args.output)
+    from granmix.studies.accuracy.report import report
+
+    summary = report(study, root=args.root, outdir=args.output)
     print(summary["markdown"])
     print()
     _print_defaults(summary)

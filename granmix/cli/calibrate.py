@@ -19,7 +19,8 @@ def _shard(text: str) -> tuple[int, int]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from granmix.studies.calibration import load_calibration, run_cases
+    from granmix.studies.calibration.config import load_calibration
+    from granmix.studies.calibration.runs import run_cases
 
     cfg = load_calibration(args.config)
     res = run_cases(cfg, args.workdir, mpi=args.mpi, progress=False, log=sys.stdout, shard=_shard(args.shard),
@@ -30,7 +31,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from granmix.studies.calibration import cases, load_calibration, plan
+    from granmix.studies.calibration.config import cases, load_calibration, plan
 
     cfg = load_calibration(args.config)
     if args.list:
@@ -43,7 +44,8 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _measure(args: argparse.Namespace) -> int:
-    from granmix.studies.calibration import load_calibration, measure_cases, run_costs, write_table
+    from granmix.studies.calibration.config import load_calibration
+    from granmix.studies.calibration.runs import measure_cases, run_costs, write_table
 
     cfg = load_calibration(args.config)
     table = measure_cases(cfg, args.workdir)
@@ -58,7 +60,9 @@ def _measure(args: argparse.Namespace) -> int:
 def _analyse(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     import pandas as pd
 
-    from granmix.studies.calibration import analyse_table, load_calibration, read_table
+    from granmix.studies.calibration.build import analyse_table
+    from granmix.studies.calibration.config import load_calibration
+    from granmix.studies.calibration.runs import read_table
 
     cfg = load_calibration(args.config)
     result = analyse_table(cfg, read_table(args.bins))
@@ -67,8 +71,9 @@ def _analyse(args: argparse.Namespace) -> tuple[Any, Any, Any]:
 
 
 def _fit(args: argparse.Namespace) -> int:
-    from granmix.studies.calibration import build_set, write_table
     from granmix.model.coefficients import save_coefficients
+    from granmix.studies.calibration.build import build_set
+    from granmix.studies.calibration.runs import write_table
 
     cfg, result, costs = _analyse(args)
     cset = build_set(cfg, result, config_name=args.config_name or Path(args.config).as_posix(), costs=costs, date=args.date)
@@ -80,12 +85,14 @@ def _fit(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from granmix.studies.calibration import plot_fits, report_text, write_table
+    from granmix.core.io import write_text_atomic
+    from granmix.studies.calibration.report import plot_fits, report_text
+    from granmix.studies.calibration.runs import write_table
 
     cfg, result, costs = _analyse(args)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "report.md").write_text(report_text(cfg, result, costs))
+    write_text_atomic(out / "report.md", report_text(cfg, result, costs))
     write_table(result["fits"], out / "fits.csv")
     write_table(result["checks"], out / "surface-checks.csv")
     plot_fits(result, out / "fits.png")

@@ -1,6 +1,6 @@
 """``granmix check-stability [--quick] -o DIR``: run the stability battery.
 
-Runs the fixed list of stiff and extreme heap scenes of :func:`granmix.studies.stability.battery`
+Runs the fixed list of stiff and extreme heap scenes of :func:`granmix.studies.stability.cases.battery`
 (one LIGGGHTS rank each), prints one line per case as it finishes and the Markdown
 table at the end, and writes ``DIR/battery.csv`` and ``DIR/battery.md``. The exit code
 is 0 whatever the verdicts: failing rows are the battery's findings, not errors.
@@ -50,7 +50,10 @@ def _line(row: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``granmix check-stability``; returns the exit code."""
-    from granmix.studies.stability import battery, collision_sweep, run_battery, write_tables
+    from granmix.studies.stability.cases import battery
+    from granmix.studies.stability.collision import collision_sweep
+    from granmix.studies.stability.report import write_tables
+    from granmix.studies.stability.run import run_battery
 
     cases = battery(quick=args.quick)
     command = "granmix check-stability" + (" --quick" if args.quick else "") + f" -o {args.output}"

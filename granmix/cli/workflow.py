@@ -36,6 +36,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="case directory to write")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="override a field, e.g. species.R_rho=2")
     p.add_argument("--id", dest="expect_id", metavar="ID", help="refuse unless the resolved scene has this case id")
+    p.add_argument("--scene-type", default="heap", choices=("heap", "chute"),
+                   help="scene type of SCENE (default heap; a grid's scene_type)")
     p.set_defaults(func=_case)
 
     p = subparsers.add_parser(
@@ -149,7 +151,8 @@ def _case(args: argparse.Namespace) -> int:
             scene = json.loads(scene)
         except json.JSONDecodeError as err:
             raise ConfigError(f"SCENE: not valid JSON ({err})") from err
-    out = write_case(scene, args.output, overrides=_parse_set(args.set), expect_id=args.expect_id)
+    out = write_case(scene, args.output, overrides=_parse_set(args.set), expect_id=args.expect_id,
+                     scene_type=args.scene_type)
     print(f"case {read_case(out)['id']}: {out}")
     return 0
 

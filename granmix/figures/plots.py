@@ -18,6 +18,7 @@ predictions and DEM measurements:
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -211,9 +212,7 @@ def offset_map(
     -------
     Axes
     """
-    import matplotlib.tri as mtri
     from matplotlib.colors import TwoSlopeNorm
-    from matplotlib.lines import Line2D
 
     rr = np.asarray(R_rho, dtype=float)
     rd = np.asarray(R_d, dtype=float)
@@ -227,60 +226,22 @@ def offset_map(
     finite = np.isfinite(off)
     if not np.any(finite):
         raise ConfigError("offset_map: no finite offset to draw")
-    lim = float(vmax) if vmax is not None else max(float(np.nanmax(np.abs(off))), 2.0 * band)
-    if vmax is None:  # round up to a tidy colour-bar limit
-        step = 0.05 if lim > 0.1 else 0.01
-        lim = float(np.ceil(lim / step - 1e-9) * step)
-    norm = TwoSlopeNorm(vmin=-lim, vcenter=0.0, vmax=lim)
-    levels = np.linspace(-lim, lim, 21)
-    cmap = "RdBu_r"
+    lim = _colour_limit(off, vmax, band)
+    colours = _Colours(norm=TwoSlopeNorm(vmin=-lim, vcenter=0.0, vmax=lim), levels=np.linspace(-lim, lim, 21))
     handles: list[Any] = []
-    mappable: Any = None
     if rr.ndim == 2:
-        mappable = ax.contourf(rr, rd, np.where(finite, off, np.nan), levels=levels, cmap=cmap, norm=norm, extend="both")
-        ax.contour(rr, rd, off, levels=[-band, band], colors="0.35", linewidths=0.7, linestyles="--")
-        handles.append(Line2D([], [], color="0.35", lw=0.7, ls="--", label=rf"$|\bar x_l - 0.5| = {band:g}$"))
-        x_rng = (float(np.nanmin(rr)), float(np.nanmax(rr)))
-        y_rng = (float(np.nanmin(rd)), float(np.nanmax(rd)))
+        mappable, x_rng, y_rng = _draw_grid(ax, rr, rd, off, finite, colours, band, handles)
     else:
-        pts = finite
-        x, y, z = rr[pts], rd[pts], off[pts]
-        # leave a margin so that symbols on the edge of the sampled region show whole
-        lx = np.log(x)
-        pad_x = 0.06 * max(float(lx.max() - lx.min()), 0.1)
-        pad_y = 0.06 * max(float(y.max() - y.min()), 0.05)
-        x_rng = (float(np.exp(lx.min() - pad_x)), float(np.exp(lx.max() + pad_x)))
-        y_rng = (float(y.min() - pad_y), float(y.max() + pad_y))
-        if x.size >= 3:
-            base = mtri.Triangulation(np.log(x), y)
-            tri = mtri.Triangulation(x, y, triangles=base.triangles)
-            mappable = ax.tricontourf(tri, z, levels=levels, cmap=cmap, norm=norm, extend="both")
-        else:
-            mappable = None
-        cls = _class_kinds(off, None if uncertainty is None else np.asarray(uncertainty, dtype=float).ravel(), classes, band)
-        if cls.shape != off.shape:
-            raise ConfigError(f"offset_map: classes must have one entry per point ({off.shape}); got {cls.shape}")
-        cls = cls[pts]
-        for name, marker in _MARKERS.items():
-            sel = cls == name
-            if np.any(sel):
-                sc = ax.scatter(x[sel], y[sel], c=z[sel], cmap=cmap, norm=norm, marker=marker, s=46,
-                                edgecolors="k", linewidths=0.7, zorder=3)
-                if mappable is None:
-                    mappable = sc
-                handles.append(Line2D([], [], marker=marker, ls="", mfc="w", mec="k", label=name))
+        se = None if uncertainty is None else np.asarray(uncertainty, dtype=float).ravel()
+        kinds = _class_kinds(off, se, classes, band)
+        if kinds.shape != off.shape:
+            raise ConfigError(f"offset_map: classes must have one entry per point ({off.shape}); got {kinds.shape}")
+        mappable, x_rng, y_rng = _draw_points(ax, rr[finite], rd[finite], off[finite], kinds[finite], colours, handles)
     if coefficients is not None and c_feed is not None:
-        import warnings
-
-        from granmix.core.errors import ValidityRangeWarning
-
-        RR, RD = np.meshgrid(np.geomspace(*x_rng, 200), np.linspace(*y_rng, 200))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", ValidityRangeWarning)
-            C1, C2 = coefficients.evaluate(RD, RR, warn=False)
-        ax.contour(RR, RD, C1 + C2 * float(c_feed), levels=[0.0], colors="k", linewidths=1.8)
-        handles.append(Line2D([], [], color="k", lw=1.8, label=rf"model $c_{{l,eq}} = {float(c_feed):g}$ ({coefficients.name})"))
+        _draw_equilibrium_curve(ax, coefficients, float(c_feed), x_rng, y_rng, handles)
     elif coefficients is None:
+        from matplotlib.lines import Line2D
+
         handles.append(Line2D([], [], color="none", label="no coefficient set configured"))
     _log_ratio_axis(ax, *x_rng)
     ax.set_ylim(*y_rng)
@@ -289,14 +250,99 @@ def offset_map(
     if title is not None:
         ax.set_title(title, fontsize=10)
     if mappable is not None:
-        from matplotlib.ticker import MaxNLocator
-
-        # Ticks only inside [-lim, lim]: one beyond it would sit on the extension arrow.
-        ticks = [t for t in MaxNLocator(9, symmetric=True).tick_values(-lim, lim) if abs(t) <= lim * (1 + 1e-9)]
-        cb = ax.figure.colorbar(mappable, ax=ax, ticks=ticks)
-        cb.set_label(r"offset $\bar x_l - 0.5$ (+: large rise to the end wall)")
+        _offset_colorbar(ax, mappable, lim)
     ax.legend(handles=handles, fontsize=8, loc="best", framealpha=0.85)
     return ax
+
+
+@dataclass(frozen=True)
+class _Colours:
+    """The diverging colour scale of an offset map: ``norm`` about 0 and the contour ``levels``."""
+
+    norm: Any
+    levels: np.ndarray
+    cmap: str = "RdBu_r"
+
+
+def _colour_limit(off: np.ndarray, vmax: float | None, band: float) -> float:
+    """Colour-scale limit: ``vmax``, or the largest ``|offset|`` (at least twice the band)
+    rounded up to a tidy colour-bar value."""
+    lim = float(vmax) if vmax is not None else max(float(np.nanmax(np.abs(off))), 2.0 * band)
+    if vmax is None:  # round up to a tidy colour-bar limit
+        step = 0.05 if lim > 0.1 else 0.01
+        lim = float(np.ceil(lim / step - 1e-9) * step)
+    return lim
+
+
+def _draw_grid(ax: Axes, rr: np.ndarray, rd: np.ndarray, off: np.ndarray, finite: np.ndarray,
+               colours: _Colours, band: float,
+               handles: list[Any]) -> tuple[Any, tuple[float, float], tuple[float, float]]:
+    """Filled contours of a model grid and the mixed band; the mappable and the plane drawn."""
+    from matplotlib.lines import Line2D
+
+    mappable = ax.contourf(rr, rd, np.where(finite, off, np.nan), levels=colours.levels, cmap=colours.cmap,
+                           norm=colours.norm, extend="both")
+    ax.contour(rr, rd, off, levels=[-band, band], colors="0.35", linewidths=0.7, linestyles="--")
+    handles.append(Line2D([], [], color="0.35", lw=0.7, ls="--", label=rf"$|\bar x_l - 0.5| = {band:g}$"))
+    x_rng = (float(np.nanmin(rr)), float(np.nanmax(rr)))
+    y_rng = (float(np.nanmin(rd)), float(np.nanmax(rd)))
+    return mappable, x_rng, y_rng
+
+
+def _draw_points(ax: Axes, x: np.ndarray, y: np.ndarray, z: np.ndarray, kinds: np.ndarray, colours: _Colours,
+                 handles: list[Any]) -> tuple[Any, tuple[float, float], tuple[float, float]]:
+    """Scattered points (finite offsets only): interpolated contours when there are at
+    least three, symbols by class kind; the mappable and the plane drawn."""
+    import matplotlib.tri as mtri
+    from matplotlib.lines import Line2D
+
+    # leave a margin so that symbols on the edge of the sampled region show whole
+    lx = np.log(x)
+    pad_x = 0.06 * max(float(lx.max() - lx.min()), 0.1)
+    pad_y = 0.06 * max(float(y.max() - y.min()), 0.05)
+    x_rng = (float(np.exp(lx.min() - pad_x)), float(np.exp(lx.max() + pad_x)))
+    y_rng = (float(y.min() - pad_y), float(y.max() + pad_y))
+    mappable: Any = None
+    if x.size >= 3:
+        base = mtri.Triangulation(np.log(x), y)
+        tri = mtri.Triangulation(x, y, triangles=base.triangles)
+        mappable = ax.tricontourf(tri, z, levels=colours.levels, cmap=colours.cmap, norm=colours.norm, extend="both")
+    for name, marker in _MARKERS.items():
+        sel = kinds == name
+        if np.any(sel):
+            sc = ax.scatter(x[sel], y[sel], c=z[sel], cmap=colours.cmap, norm=colours.norm, marker=marker, s=46,
+                            edgecolors="k", linewidths=0.7, zorder=3)
+            if mappable is None:
+                mappable = sc
+            handles.append(Line2D([], [], marker=marker, ls="", mfc="w", mec="k", label=name))
+    return mappable, x_rng, y_rng
+
+
+def _draw_equilibrium_curve(ax: Axes, coefficients: CoefficientSet, c_feed: float, x_rng: tuple[float, float],
+                            y_rng: tuple[float, float], handles: list[Any]) -> None:
+    """The model's ``c_l,eq = c_feed`` curve (``C_1 + C_2 c_feed = 0``) over the plane drawn."""
+    import warnings
+
+    from matplotlib.lines import Line2D
+
+    from granmix.core.errors import ValidityRangeWarning
+
+    RR, RD = np.meshgrid(np.geomspace(*x_rng, 200), np.linspace(*y_rng, 200))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ValidityRangeWarning)
+        C1, C2 = coefficients.evaluate(RD, RR, warn=False)
+    ax.contour(RR, RD, C1 + C2 * c_feed, levels=[0.0], colors="k", linewidths=1.8)
+    handles.append(Line2D([], [], color="k", lw=1.8, label=rf"model $c_{{l,eq}} = {c_feed:g}$ ({coefficients.name})"))
+
+
+def _offset_colorbar(ax: Axes, mappable: Any, lim: float) -> None:
+    """The offset colour bar, ticks only inside ``[-lim, lim]``."""
+    from matplotlib.ticker import MaxNLocator
+
+    # Ticks only inside [-lim, lim]: one beyond it would sit on the extension arrow.
+    ticks = [t for t in MaxNLocator(9, symmetric=True).tick_values(-lim, lim) if abs(t) <= lim * (1 + 1e-9)]
+    cb = ax.figure.colorbar(mappable, ax=ax, ticks=ticks)
+    cb.set_label(r"offset $\bar x_l - 0.5$ (+: large rise to the end wall)")
 
 
 def concentration_profiles(

@@ -368,19 +368,9 @@ def _read_frame(stream: _Stream, wanted: tuple[str, ...] | None, optional: tuple
     name = stream.name
     _expect(stream, "TIMESTEP")
     start_line = stream.line
-    text = _value_line(stream, "timestep")
-    try:
-        timestep = int(text.strip())
-    except ValueError:
-        raise DumpFormatError(f"{name}: line {stream.line}: timestep must be an integer, "
-                              f"found {text[:40].decode(errors='replace')!r}") from None
+    timestep = _int_line(stream, "timestep")
     _expect(stream, "NUMBER OF ATOMS")
-    text = _value_line(stream, "number of atoms")
-    try:
-        n = int(text.strip())
-    except ValueError:
-        raise DumpFormatError(f"{name}: line {stream.line}: number of atoms must be an integer, "
-                              f"found {text[:40].decode(errors='replace')!r}") from None
+    n = _int_line(stream, "number of atoms")
     if n < 0:
         raise DumpFormatError(f"{name}: line {stream.line}: number of atoms must be >= 0, found {n}")
     _expect(stream, "BOX BOUNDS")
@@ -424,6 +414,16 @@ def _read_frame(stream: _Stream, wanted: tuple[str, ...] | None, optional: tuple
         row += k
     return Frame(path=name, line=start_line, index=index, timestep=timestep, box=box,
                  columns=tuple(out_names), data=data)
+
+
+def _int_line(stream: _Stream, what: str) -> int:
+    """The integer on the next value line (the timestep, the atom count)."""
+    text = _value_line(stream, what)
+    try:
+        return int(text.strip())
+    except ValueError:
+        raise DumpFormatError(f"{stream.name}: line {stream.line}: {what} must be an integer, "
+                              f"found {text[:40].decode(errors='replace')!r}") from None
 
 
 def _check_field_count(block: bytes, k: int, ncol: int, name: str, first: int) -> None:

@@ -40,8 +40,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from granmix.measure.deposit import check_1d as _check_1d
 from granmix.core.errors import AnalysisError
+from granmix.measure.surface import check_1d, free_surface
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -60,7 +60,7 @@ def fit_surface(x: np.ndarray, z: np.ndarray, volume: np.ndarray, edges: np.ndar
     """Fit the free surface ``z_s(x) = a + b x`` of one frame.
 
     The surface height in each streamwise bin is that of
-    :func:`granmix.measure.deposit.free_surface` (top of the dense column); a least-squares
+    :func:`granmix.measure.surface.free_surface` (top of the dense column); a least-squares
     line is fitted through the bins that have one.
 
     Parameters
@@ -82,10 +82,8 @@ def fit_surface(x: np.ndarray, z: np.ndarray, volume: np.ndarray, edges: np.ndar
         Surface slope ``dz_s/dx`` (dimensionless; negative when the surface falls away
         from the feed).
     """
-    from granmix.measure.deposit import free_surface
-
-    x = _check_1d("x", x)
-    z = _check_1d("z", z, x.shape[0])
+    x = check_1d("x", x)
+    z = check_1d("z", z, x.shape[0])
     zs = free_surface(x, z, volume, edges, slice_thickness)
     centres = 0.5 * (edges[1:] + edges[:-1])
     ok = np.isfinite(zs)
@@ -166,13 +164,13 @@ def frame_kinematics(
     -------
     FrameKinematics
     """
-    x = _check_1d("x", x)
+    x = check_1d("x", x)
     n_part = x.shape[0]
-    z = _check_1d("z", z, n_part)
-    vx = _check_1d("vx", vx, n_part)
-    vz = _check_1d("vz", vz, n_part)
-    is_large = _check_1d("is_large", is_large, n_part).astype(bool)
-    volume = _check_1d("volume", volume, n_part)
+    z = check_1d("z", z, n_part)
+    vx = check_1d("vx", vx, n_part)
+    vz = check_1d("vz", vz, n_part)
+    is_large = check_1d("is_large", is_large, n_part).astype(bool)
+    volume = check_1d("volume", volume, n_part)
     along_edges = np.asarray(along_edges, dtype=float)
     normal_edges = np.asarray(normal_edges, dtype=float)
     for name, e in (("along_edges", along_edges), ("normal_edges", normal_edges)):

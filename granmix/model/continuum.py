@@ -265,6 +265,232 @@ def x_grid(nx: int) -> np.ndarray:
 # ----------------------------------------------------------------------------- core solver
 
 
+class _Layer:
+    """The finite volumes across the flowing layer for a batch of ``B`` points.
+
+    Parameters
+    ----------
+    lam, dn, kk : (B, 1) ndarray
+        Segregation number, diffusion number and ``R_d - 1``.
+    seg : _Segregation
+        The segregation flux of the batch.
+    nz : int
+        Number of finite volumes ``N`` across the layer.
+    """
+
+    def __init__(self, lam: np.ndarray, dn: np.ndarray, kk: np.ndarray, seg: _Segregation, nz: int) -> None:
+        self.lam, self.dn, self.kk, self.seg = lam, dn, kk, seg
+        self.B = lam.shape[0]
+        self.N = N = int(nz)
+        self.h = 1.0 / N
+        Zf = -1.0 + self.h * np.arange(N + 1)
+        Wf = Zf + 0.5 * Zf * Zf
+        Wf[0], Wf[-1] = -0.5, 0.0
+        self.Wf = Wf
+        self.m = np.diff(Wf)  # exact integral of (1 + Z) over each cell: the discrete flow is divergence free
+        self.Wint = Wf[1:-1]  # W at the interior faces 1..N-1 (all < 0)
+
+    def rate(self, cn: np.ndarray, Xs: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Net outward normal flux ``r_j`` of every cell (``d/dX[(1-X) m c] = -r``) and its
+        tridiagonal Jacobian: ``r, sub, diag, sup``, each (B, N)."""
+        lam, dn, kk, h, Wint = self.lam, self.dn, self.kk, self.h, self.Wint
+        s_ = 1.0 - Xs
+        lo_c = cn[:, :-1]  # cell below each interior face
+        up_c = cn[:, 1:]  # cell above each interior face
+        Sc = self.seg.S(cn)
+        dSc = self.seg.dS(cn)
+        phi = _kirchhoff(cn, kk)
+        G = (1.0 + kk * cn) ** 2
+        # central flux: normal advection + segregation - diffusion (Kirchhoff potential)
+        F = 0.5 * Wint * (lo_c + up_c) + s_ * (0.5 * lam * (Sc[:, :-1] + Sc[:, 1:]) - dn * (phi[:, 1:] - phi[:, :-1]) / h)
+        visc = _Viscosity(self, s_, lo_c, up_c)
+        if visc.any:
+            F = F - 0.5 * visc.face_integral(lo_c, up_c, F)
+        Ffull = np.zeros((self.B, self.N + 1))
+        Ffull[:, 1:-1] = F
+        Ffull[:, 0] = self.Wf[0] * cn[:, 0]  # deposition through the bed, with the bottom-cell concentration
+        r = np.diff(Ffull, axis=1)
+        # dF/d(lower cell) >= 0 and dF/d(upper cell) <= 0: the flux is monotone
+        dF_lo = 0.5 * Wint + s_ * (0.5 * lam * dSc[:, :-1] + dn * G[:, :-1] / h) + 0.5 * visc.nu(lo_c)
+        dF_up = 0.5 * Wint + s_ * (0.5 * lam * dSc[:, 1:] - dn * G[:, 1:] / h) - 0.5 * visc.nu(up_c)
+        diag = np.zeros_like(cn)
+        diag[:, 0] -= self.Wf[0]
+        diag[:, :-1] += dF_lo
+        diag[:, 1:] -= dF_up
+        sup = np.zeros_like(cn)  # dr_j / dc_{j+1}
+        sup[:, :-1] = dF_up
+        sub = np.zeros_like(cn)  # dr_j / dc_{j-1}
+        sub[:, 1:] = -dF_lo
+        return r, sub, diag, sup
+
+
+class _Viscosity:
+    """Monotonicity-restoring viscosity of the interior faces at one ``X``.
+
+    ``nu(c) = max(|H'(c)| - 2 s Dn G(c) / h, 0)`` with ``H(c) = W c + s Lam S(c)`` and
+    ``s = 1 - X``; ``H' = e0 + e1 c + e2 c^2`` and ``2 s Dn G / h = g0 + g1 c + g2 c^2``.
+    It vanishes on faces where ``|H'|`` cannot exceed ``2 s Dn G / h`` between the two
+    cell values (a cheap bound); it is integrated only on the others (``act``).
+    """
+
+    def __init__(self, layer: _Layer, s_: float, lo_c: np.ndarray, up_c: np.ndarray) -> None:
+        lam, dn, kk, h = layer.lam, layer.dn, layer.kk, layer.h
+        C1f, C2f = layer.seg.C1, layer.seg.C2
+        e0 = layer.Wint + s_ * lam * C1f
+        e1 = np.broadcast_to(s_ * lam * 2.0 * (C2f - C1f), e0.shape)
+        e2 = np.broadcast_to(-3.0 * s_ * lam * C2f, e0.shape)
+        g0 = 2.0 * s_ * dn / h
+        g1 = 2.0 * g0 * kk
+        g2 = g0 * kk * kk
+        g0 = np.broadcast_to(g0, e0.shape)
+        g1 = np.broadcast_to(g1, e0.shape)
+        g2 = np.broadcast_to(g2, e0.shape)
+        mabs = np.maximum(np.abs(lo_c), np.abs(up_c))
+        hmax = np.abs(e0) + mabs * (np.abs(e1) + mabs * np.abs(e2))
+        gmin = g0 * np.maximum(1.0 + kk * np.minimum(np.minimum(lo_c, up_c), 0.0), 0.0) ** 2
+        self.act = act = hmax > gmin
+        self.any = bool(np.any(act))
+        self._coef = (e0, e1, e2, g0, g1, g2)
+
+    def face_integral(self, lo_c: np.ndarray, up_c: np.ndarray, like: np.ndarray) -> np.ndarray:
+        """``int nu`` between the cell values below and above each face (zero where inactive)."""
+        act = self.act
+        a0, a1, a2, b0, b1, b2 = (v[act] for v in self._coef)
+        la, ua = lo_c[act], up_c[act]
+        visc = np.zeros_like(like)
+        visc[act] = _positive_part_integral(a2 - b2, a1 - b1, a0 - b0, la, ua) + _positive_part_integral(
+            -a2 - b2, -a1 - b1, -a0 - b0, la, ua
+        )
+        return visc
+
+    def nu(self, c: np.ndarray) -> np.ndarray:
+        """``nu`` at the face values ``c`` (zero where inactive)."""
+        out = np.zeros_like(c)
+        if self.any:
+            act = self.act
+            e0, e1, e2, g0, g1, g2 = self._coef
+            ca = c[act]
+            out[act] = np.maximum(np.abs(e0[act] + ca * (e1[act] + ca * e2[act])) - (g0[act] + ca * (g1[act] + ca * g2[act])), 0.0)
+        return out
+
+
+@dataclass(frozen=True)
+class _Step:
+    """One accepted step: the new layer, Newton iterations, extremes met and the deposit ``int c_0 dX``."""
+
+    c: np.ndarray
+    iterations: int
+    c_min: np.ndarray
+    c_max: np.ndarray
+    deposited: np.ndarray
+
+    def then(self, later: _Step) -> _Step:
+        """This step followed by ``later`` (the two halves of a split step)."""
+        return _Step(later.c, self.iterations + later.iterations, np.minimum(self.c_min, later.c_min),
+                     np.maximum(self.c_max, later.c_max), self.deposited + later.deposited)
+
+
+def _in_bounds(c_: np.ndarray) -> bool:
+    return bool(np.all(c_ >= -BOUND_TOLERANCE * 1e-3) and np.all(c_ <= 1.0 + BOUND_TOLERANCE * 1e-3))
+
+
+class _March:
+    """The march in ``X``: TR-BDF2 steps, halved or replaced by implicit Euler when needed."""
+
+    def __init__(self, layer: _Layer, second_order: bool) -> None:
+        self.layer = layer
+        self.second_order = second_order
+        self.fallbacks = 0  # steps taken with implicit Euler instead of TR-BDF2
+        self.failed_iterations = 0  # Newton iterations of rejected attempts
+
+    def stage(self, guess: np.ndarray, rhs: np.ndarray, Xs: float, theta: float, project: bool,
+              maxit: int) -> tuple[np.ndarray, int] | None:
+        """Solve ``(1 - Xs) m c + theta r(c, Xs) = rhs`` by Newton's method (None on failure)."""
+        from scipy.linalg import solve_banded
+
+        B, N, m = self.layer.B, self.layer.N, self.layer.m
+        cn = guess.copy()
+        for it in range(1, maxit + 1):
+            with np.errstate(all="ignore"):
+                r, sub, diag, sup = self.layer.rate(cn, Xs)
+            R = (1.0 - Xs) * m * cn + theta * r - rhs
+            ab = np.empty((3, B * N))
+            ab[0, 0] = 0.0
+            ab[0, 1:] = theta * sup.reshape(-1)[:-1]
+            ab[1] = ((1.0 - Xs) * m + theta * diag).reshape(-1)
+            ab[2, -1] = 0.0
+            ab[2, :-1] = theta * sub.reshape(-1)[1:]
+            try:
+                delta_c = solve_banded((1, 1), ab, -R.reshape(-1), check_finite=False).reshape(B, N)
+            except (np.linalg.LinAlgError, ValueError):
+                self.failed_iterations += it
+                return None
+            if not np.all(np.isfinite(delta_c)):
+                self.failed_iterations += it
+                return None
+            trial = cn + delta_c
+            if np.max(np.abs(delta_c)) < _NEWTON_TOL:
+                return trial, it  # the converged iterate is returned as is, never clipped
+            # Safeguard of the iteration only: the exact solution of an implicit-Euler
+            # stage lies in [0, 1] (order-preserving scheme), so intermediate iterates
+            # are projected onto it; convergence is judged on the unprojected update.
+            cn = np.clip(trial, 0.0, 1.0) if project else trial
+        self.failed_iterations += maxit
+        return None
+
+    def euler(self, cold: np.ndarray, Xa: float, Xb: float, depth: int) -> _Step:
+        """Implicit Euler from Xa to Xb (split in halves when Newton fails)."""
+        m = self.layer.m
+        out = self.stage(cold, (1.0 - Xa) * m * cold, Xb, Xb - Xa, True, _NEWTON_MAXIT)
+        if out is not None:
+            cn, its = out
+            return _Step(cn, its, cn.min(axis=1), cn.max(axis=1), (Xb - Xa) * cn[:, 0])
+        if depth >= _MAX_HALVINGS:
+            raise ModelError(
+                f"continuum: Newton's method did not converge on the step x/L = {Xa:.6g}..{Xb:.6g} "
+                f"even after {_MAX_HALVINGS} halvings; refine the grid (nx, nz)"
+            )
+        Xm = 0.5 * (Xa + Xb)
+        first = self.euler(cold, Xa, Xm, depth + 1)
+        return first.then(self.euler(first.c, Xm, Xb, depth + 1))
+
+    def trbdf2(self, cold: np.ndarray, Xa: float, Xb: float) -> _Step | None:
+        """One TR-BDF2 step; None when a stage fails or leaves [0, 1] (the caller then uses implicit Euler)."""
+        m = self.layer.m
+        dX = Xb - Xa
+        Xg = Xa + _GAMMA * dX
+        with np.errstate(all="ignore"):
+            r0 = self.layer.rate(cold, Xa)[0]
+        y0 = (1.0 - Xa) * m * cold
+        out1 = self.stage(cold, y0 - 0.5 * _GAMMA * dX * r0, Xg, 0.5 * _GAMMA * dX, False, _NEWTON_MAXIT_2ND)
+        if out1 is None or not _in_bounds(out1[0]):
+            return None
+        cg, i1 = out1
+        yg = (1.0 - Xg) * m * cg
+        out2 = self.stage(cg, _BDF_A * yg + _BDF_B * y0, Xb, _BDF_C * dX, False, _NEWTON_MAXIT_2ND)
+        if out2 is None or not _in_bounds(out2[0]):
+            return None
+        cn, i2 = out2
+        # deposited amount, from the same combination of bed fluxes as the stages (exact balance)
+        deposited = dX * (_DEP_0 * (cold[:, 0] + cg[:, 0]) + _DEP_1 * cn[:, 0])
+        return _Step(cn, i1 + i2, np.minimum(cg.min(axis=1), cn.min(axis=1)),
+                     np.maximum(cg.max(axis=1), cn.max(axis=1)), deposited)
+
+    def advance(self, cold: np.ndarray, Xa: float, Xb: float, depth: int = 0) -> _Step:
+        """Second-order step; where it would leave [0, 1] (the feed discontinuity at X = 0,
+        the draining end X -> 1) the step is halved, and after _MAX_SPLITS halvings an
+        implicit-Euler step, which is order preserving for any step size, is taken."""
+        step = self.trbdf2(cold, Xa, Xb) if self.second_order else None
+        if step is not None:
+            return step
+        if not self.second_order or depth >= _MAX_SPLITS:
+            self.fallbacks += int(self.second_order)
+            return self.euler(cold, Xa, Xb, 0)
+        Xm = 0.5 * (Xa + Xb)
+        first = self.advance(cold, Xa, Xm, depth + 1)
+        return first.then(self.advance(first.c, Xm, Xb, depth + 1))
+
+
 def solve_dimensionless(
     segregation_number: np.ndarray | float,
     diffusion_number: np.ndarray | float,
@@ -306,193 +532,28 @@ def solve_dimensionless(
     iterations : int
         Newton iterations spent.
     """
-    from scipy.linalg import solve_banded
-
     lam, dn, rd, C1, C2, cf = np.broadcast_arrays(
         *(np.atleast_1d(np.asarray(v, dtype=float)) for v in (segregation_number, diffusion_number, R_d, C_1, C_2, c_feed))
     )
     if lam.ndim != 1:
         raise ModelError(f"solve_dimensionless: inputs must be scalars or 1-D arrays; got shape {lam.shape}")
-    B = lam.shape[0]
-    N = int(nz)
-    lam = lam[:, None]
-    dn = dn[:, None]
-    kk = (rd - 1.0)[:, None]
-    seg = _Segregation(C1[:, None].copy(), C2[:, None].copy())
-
-    h = 1.0 / N
-    Zf = -1.0 + h * np.arange(N + 1)
-    Wf = Zf + 0.5 * Zf * Zf
-    Wf[0], Wf[-1] = -0.5, 0.0
-    m = np.diff(Wf)  # exact integral of (1 + Z) over each cell: the discrete flow is divergence free
-    Wint = Wf[1:-1]  # W at the interior faces 1..N-1 (all < 0)
-    C1f, C2f = seg.C1, seg.C2
-    fallbacks = 0  # steps taken with implicit Euler instead of TR-BDF2
-    failed_iterations = 0  # Newton iterations of rejected attempts
-
-    def rate(cn: np.ndarray, Xs: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Net outward normal flux ``r_j`` of every cell (``d/dX[(1-X) m c] = -r``) and its tridiagonal Jacobian."""
-        s_ = 1.0 - Xs
-        lo_c = cn[:, :-1]  # cell below each interior face
-        up_c = cn[:, 1:]  # cell above each interior face
-        Sc = seg.S(cn)
-        dSc = seg.dS(cn)
-        phi = _kirchhoff(cn, kk)
-        G = (1.0 + kk * cn) ** 2
-        # central flux: normal advection + segregation - diffusion (Kirchhoff potential)
-        F = 0.5 * Wint * (lo_c + up_c) + s_ * (0.5 * lam * (Sc[:, :-1] + Sc[:, 1:]) - dn * (phi[:, 1:] - phi[:, :-1]) / h)
-        # monotonicity-restoring viscosity nu(c) = max(|H'(c)| - 2 s Dn G(c) / h, 0),
-        # H(c) = W c + s Lam S(c); H' = e0 + e1 c + e2 c^2, 2 s Dn G / h = g0 + g1 c + g2 c^2
-        e0 = Wint + s_ * lam * C1f
-        e1 = np.broadcast_to(s_ * lam * 2.0 * (C2f - C1f), e0.shape)
-        e2 = np.broadcast_to(-3.0 * s_ * lam * C2f, e0.shape)
-        g0 = 2.0 * s_ * dn / h
-        g1 = 2.0 * g0 * kk
-        g2 = g0 * kk * kk
-        g0 = np.broadcast_to(g0, e0.shape)
-        g1 = np.broadcast_to(g1, e0.shape)
-        g2 = np.broadcast_to(g2, e0.shape)
-        # the viscosity vanishes on faces where |H'| cannot exceed 2 s Dn G / h between
-        # the two cell values (a cheap bound); it is integrated only on the others
-        mabs = np.maximum(np.abs(lo_c), np.abs(up_c))
-        hmax = np.abs(e0) + mabs * (np.abs(e1) + mabs * np.abs(e2))
-        gmin = g0 * np.maximum(1.0 + kk * np.minimum(np.minimum(lo_c, up_c), 0.0), 0.0) ** 2
-        act = hmax > gmin
-        if np.any(act):
-            a0, a1, a2, b0, b1, b2 = e0[act], e1[act], e2[act], g0[act], g1[act], g2[act]
-            la, ua = lo_c[act], up_c[act]
-            visc = np.zeros_like(F)
-            visc[act] = _positive_part_integral(a2 - b2, a1 - b1, a0 - b0, la, ua) + _positive_part_integral(
-                -a2 - b2, -a1 - b1, -a0 - b0, la, ua
-            )
-            F = F - 0.5 * visc
-        Ffull = np.zeros((B, N + 1))
-        Ffull[:, 1:-1] = F
-        Ffull[:, 0] = Wf[0] * cn[:, 0]  # deposition through the bed, with the bottom-cell concentration
-        r = np.diff(Ffull, axis=1)
-
-        def nu(c: np.ndarray) -> np.ndarray:
-            out = np.zeros_like(c)
-            if np.any(act):
-                ca = c[act]
-                out[act] = np.maximum(np.abs(e0[act] + ca * (e1[act] + ca * e2[act])) - (g0[act] + ca * (g1[act] + ca * g2[act])), 0.0)
-            return out
-
-        # dF/d(lower cell) >= 0 and dF/d(upper cell) <= 0: the flux is monotone
-        dF_lo = 0.5 * Wint + s_ * (0.5 * lam * dSc[:, :-1] + dn * G[:, :-1] / h) + 0.5 * nu(lo_c)
-        dF_up = 0.5 * Wint + s_ * (0.5 * lam * dSc[:, 1:] - dn * G[:, 1:] / h) - 0.5 * nu(up_c)
-        diag = np.zeros_like(cn)
-        diag[:, 0] -= Wf[0]
-        diag[:, :-1] += dF_lo
-        diag[:, 1:] -= dF_up
-        sup = np.zeros_like(cn)  # dr_j / dc_{j+1}
-        sup[:, :-1] = dF_up
-        sub = np.zeros_like(cn)  # dr_j / dc_{j-1}
-        sub[:, 1:] = -dF_lo
-        return r, sub, diag, sup
-
-    def stage(
-        guess: np.ndarray, rhs: np.ndarray, Xs: float, theta: float, project: bool, maxit: int
-    ) -> tuple[np.ndarray, int] | None:
-        """Solve ``(1 - Xs) m c + theta r(c, Xs) = rhs`` by Newton's method (None on failure)."""
-        nonlocal failed_iterations
-        cn = guess.copy()
-        for it in range(1, maxit + 1):
-            with np.errstate(all="ignore"):
-                r, sub, diag, sup = rate(cn, Xs)
-            R = (1.0 - Xs) * m * cn + theta * r - rhs
-            ab = np.empty((3, B * N))
-            ab[0, 0] = 0.0
-            ab[0, 1:] = theta * sup.reshape(-1)[:-1]
-            ab[1] = ((1.0 - Xs) * m + theta * diag).reshape(-1)
-            ab[2, -1] = 0.0
-            ab[2, :-1] = theta * sub.reshape(-1)[1:]
-            try:
-                delta_c = solve_banded((1, 1), ab, -R.reshape(-1), check_finite=False).reshape(B, N)
-            except (np.linalg.LinAlgError, ValueError):
-                failed_iterations += it
-                return None
-            if not np.all(np.isfinite(delta_c)):
-                failed_iterations += it
-                return None
-            trial = cn + delta_c
-            if np.max(np.abs(delta_c)) < _NEWTON_TOL:
-                return trial, it  # the converged iterate is returned as is, never clipped
-            # Safeguard of the iteration only: the exact solution of an implicit-Euler
-            # stage lies in [0, 1] (order-preserving scheme), so intermediate iterates
-            # are projected onto it; convergence is judged on the unprojected update.
-            cn = np.clip(trial, 0.0, 1.0) if project else trial
-        failed_iterations += maxit
-        return None
-
-    def in_bounds(c_: np.ndarray) -> bool:
-        return bool(np.all(c_ >= -BOUND_TOLERANCE * 1e-3) and np.all(c_ <= 1.0 + BOUND_TOLERANCE * 1e-3))
-
-    def euler(cold: np.ndarray, Xa: float, Xb: float, depth: int) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]:
-        """Implicit Euler from Xa to Xb (split in halves when Newton fails)."""
-        out = stage(cold, (1.0 - Xa) * m * cold, Xb, Xb - Xa, True, _NEWTON_MAXIT)
-        if out is not None:
-            cn, its = out
-            return cn, its, cn.min(axis=1), cn.max(axis=1), (Xb - Xa) * cn[:, 0]
-        if depth >= _MAX_HALVINGS:
-            raise ModelError(
-                f"continuum: Newton's method did not converge on the step x/L = {Xa:.6g}..{Xb:.6g} "
-                f"even after {_MAX_HALVINGS} halvings; refine the grid (nx, nz)"
-            )
-        Xm = 0.5 * (Xa + Xb)
-        c1, i1, lo1, hi1, d1 = euler(cold, Xa, Xm, depth + 1)
-        c2, i2, lo2, hi2, d2 = euler(c1, Xm, Xb, depth + 1)
-        return c2, i1 + i2, np.minimum(lo1, lo2), np.maximum(hi1, hi2), d1 + d2
-
-    def trbdf2(cold: np.ndarray, Xa: float, Xb: float) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray] | None:
-        """One TR-BDF2 step; None when a stage fails or leaves [0, 1] (the caller then uses implicit Euler)."""
-        dX = Xb - Xa
-        Xg = Xa + _GAMMA * dX
-        with np.errstate(all="ignore"):
-            r0 = rate(cold, Xa)[0]
-        y0 = (1.0 - Xa) * m * cold
-        out1 = stage(cold, y0 - 0.5 * _GAMMA * dX * r0, Xg, 0.5 * _GAMMA * dX, False, _NEWTON_MAXIT_2ND)
-        if out1 is None or not in_bounds(out1[0]):
-            return None
-        cg, i1 = out1
-        yg = (1.0 - Xg) * m * cg
-        out2 = stage(cg, _BDF_A * yg + _BDF_B * y0, Xb, _BDF_C * dX, False, _NEWTON_MAXIT_2ND)
-        if out2 is None or not in_bounds(out2[0]):
-            return None
-        cn, i2 = out2
-        # deposited amount, from the same combination of bed fluxes as the stages (exact balance)
-        deposited = dX * (_DEP_0 * (cold[:, 0] + cg[:, 0]) + _DEP_1 * cn[:, 0])
-        return cn, i1 + i2, np.minimum(cg.min(axis=1), cn.min(axis=1)), np.maximum(cg.max(axis=1), cn.max(axis=1)), deposited
-
+    layer = _Layer(lam[:, None], dn[:, None], (rd - 1.0)[:, None], _Segregation(C1[:, None].copy(), C2[:, None].copy()),
+                   int(nz))
+    march = _March(layer, second_order)
     X = x_grid(int(nx))
-    c = np.repeat(cf[:, None], N, axis=1).astype(float)
-    c_dep = np.empty((B, X.size - 1))
+    c = np.repeat(cf[:, None], layer.N, axis=1).astype(float)
+    c_dep = np.empty((layer.B, X.size - 1))
     c_min = c.min(axis=1)
     c_max = c.max(axis=1)
     iterations = 0
-    def advance(cold: np.ndarray, Xa: float, Xb: float, depth: int) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]:
-        """Second-order step; where it would leave [0, 1] (the feed discontinuity at X = 0,
-        the draining end X -> 1) the step is halved, and after _MAX_SPLITS halvings an
-        implicit-Euler step, which is order preserving for any step size, is taken."""
-        nonlocal fallbacks
-        step = trbdf2(cold, Xa, Xb) if second_order else None
-        if step is not None:
-            return step
-        if not second_order or depth >= _MAX_SPLITS:
-            fallbacks += int(second_order)
-            return euler(cold, Xa, Xb, 0)
-        Xm = 0.5 * (Xa + Xb)
-        c1, i1, lo1, hi1, d1 = advance(cold, Xa, Xm, depth + 1)
-        c2, i2, lo2, hi2, d2 = advance(c1, Xm, Xb, depth + 1)
-        return c2, i1 + i2, np.minimum(lo1, lo2), np.maximum(hi1, hi2), d1 + d2
-
     for i in range(X.size - 1):
         Xa, Xb = float(X[i]), float(X[i + 1])
-        c, its, lo, hi, deposited = advance(c, Xa, Xb, 0)
-        iterations += its
-        c_min = np.minimum(c_min, lo)
-        c_max = np.maximum(c_max, hi)
-        c_dep[:, i] = deposited / (Xb - Xa)
+        step = march.advance(c, Xa, Xb)
+        c = step.c
+        iterations += step.iterations
+        c_min = np.minimum(c_min, step.c_min)
+        c_max = np.maximum(c_max, step.c_max)
+        c_dep[:, i] = step.deposited / (Xb - Xa)
     return X, c_dep, c_min, c_max, iterations
 
 

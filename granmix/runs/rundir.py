@@ -151,6 +151,11 @@ def read_scene_doc(rundir: str | Path) -> dict[str, Any]:
     return doc
 
 
+def has_scene_doc(rundir: str | Path) -> bool:
+    """Whether the run directory has been written (``scene.json`` exists)."""
+    return (Path(rundir) / SCENE_JSON).exists()
+
+
 def load_run(rundir: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """``(scene, derived)`` from ``scene.json`` of a run directory."""
     doc = read_scene_doc(rundir)

@@ -222,7 +222,7 @@ def run(
     Parameters
     ----------
     rundir : str or Path
-        A directory written by :func:`granmix.scenes.heap.render`.
+        A directory written by :func:`granmix.runs.rundir.render`.
     ranks : int
         Number of MPI ranks.
     mpi : str, optional
@@ -243,8 +243,6 @@ def run(
     SimulationError
         When LIGGGHTS fails, with the tail of its log.
     """
-    from granmix.scenes.engine import render_input
-
     out = Path(rundir)
     if is_finished(out):
         return read_run_record(out)
@@ -252,13 +250,7 @@ def run(
     if ranks < 1:
         raise SimulationError(f"ranks = {ranks}: at least one MPI rank is needed")
     segments = read_segments(out)
-    resume = newest_complete_restart(out)
-    if resume is None:
-        infile, start_step = INPUT, 0
-    else:
-        start_step = resume[0]
-        text = render_input(scene, derived, resume_from=str(resume[1].relative_to(out)))
-        infile = write_resume_input(out, text).name
+    infile, start_step = _input_for_segment(out, scene, derived)
     cmd = launcher_command(ranks, mpi, liggghts, infile)
     seg = LogMonitor(derived["steps_total"])
     book: dict[str, Any] = {
@@ -267,43 +259,11 @@ def run(
         "segments": segments,
         "current": {"start_step": start_step, "step": start_step, "wall_s": 0.0, "ranks": ranks},
     }
-    bar = _progress_bar(derived["steps_total"], start_step, progress)
-    with (out / "log.liggghts").open("a") as log:
-        log.write(f"# granmix run: {' '.join(cmd)} (from step {start_step})\n")
-        log.flush()
-        try:
-            proc = subprocess.Popen(cmd, cwd=out, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, encoding="utf-8", errors="replace", env=_mpi_env(), bufsize=1)
-        except FileNotFoundError as err:
-            raise SimulationError(f"cannot start {cmd[0]!r}: {err}; run `make setup` to install LIGGGHTS and Open MPI") from err
-        try:
-            _stream(proc, log, seg, bar, book)
-        finally:
-            try:
-                code = proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                code = proc.wait()
-            if bar is not None:
-                bar.close()
+    code = _run_segment(out, cmd, seg, book, _progress_bar(derived["steps_total"], start_step, progress))
     book["current"].update(step=seg.step, wall_s=time.monotonic() - book["t0"])
     segments = segments + [book["current"]]
     write_segments(out, segments)
-    tail = "\n".join(seg.tail)
-    if seg.failure is not None:
-        raise SimulationError(f"{out}: {seg.failure}", tail)
-    if code != 0:
-        raise SimulationError(f"{out}: LIGGGHTS exited with code {code}", tail)
-    if not seg.loop or seg.step < derived["steps_total"]:
-        raise SimulationError(f"{out}: LIGGGHTS stopped at step {seg.step} of {derived['steps_total']} without an error message", tail)
-    expected = expected_inserted_mass(derived, seg.last_insert_step)
-    requested = expected_inserted_particles(derived, seg.last_insert_step)
-    shortfall = 1.0 - seg.total_inserted / requested if requested > 0 else 0.0
-    if shortfall > MAX_INSERTION_SHORTFALL:
-        raise SimulationError(
-            f"{out}: the feed fell short: {seg.total_inserted} particles inserted of {requested:.1f} requested "
-            f"({shortfall:.1%} short, at most {MAX_INSERTION_SHORTFALL:.0%} allowed)",
-            tail,
-        )
+    expected = _check_segment(out, derived, seg, code)
     if scene["outputs"]["compress_dumps"]:
         compress_dumps(out / "post")
     result = {
@@ -323,6 +283,61 @@ def run(
     }
     write_run_record(out, result)
     return result
+
+
+def _input_for_segment(out: Path, scene: dict[str, Any], derived: dict[str, Any]) -> tuple[str, int]:
+    """The input file of the next segment and its first step (a resume input after a restart)."""
+    from granmix.scenes.engine import render_input
+
+    resume = newest_complete_restart(out)
+    if resume is None:
+        return INPUT, 0
+    text = render_input(scene, derived, resume_from=str(resume[1].relative_to(out)))
+    return write_resume_input(out, text).name, resume[0]
+
+
+def _run_segment(out: Path, cmd: list[str], seg: LogMonitor, book: dict[str, Any], bar: Any) -> int:
+    """Launch one engine segment, stream its log through the monitor; return the exit code."""
+    with (out / "log.liggghts").open("a") as log:
+        log.write(f"# granmix run: {' '.join(cmd)} (from step {book['current']['start_step']})\n")
+        log.flush()
+        try:
+            proc = subprocess.Popen(cmd, cwd=out, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                    encoding="utf-8", errors="replace", env=_mpi_env(), bufsize=1)
+        except FileNotFoundError as err:
+            raise SimulationError(f"cannot start {cmd[0]!r}: {err}; run `make setup` to install LIGGGHTS and Open MPI") from err
+        try:
+            _stream(proc, log, seg, bar, book)
+        finally:
+            try:
+                code = proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                code = proc.wait()
+            if bar is not None:
+                bar.close()
+    return code
+
+
+def _check_segment(out: Path, derived: dict[str, Any], seg: LogMonitor, code: int) -> float:
+    """Raise :class:`SimulationError` unless the segment ended the run cleanly; return the expected mass, kg."""
+    tail = "\n".join(seg.tail)
+    if seg.failure is not None:
+        raise SimulationError(f"{out}: {seg.failure}", tail)
+    if code != 0:
+        raise SimulationError(f"{out}: LIGGGHTS exited with code {code}", tail)
+    if not seg.loop or seg.step < derived["steps_total"]:
+        raise SimulationError(f"{out}: LIGGGHTS stopped at step {seg.step} of {derived['steps_total']} without an error message", tail)
+    expected = expected_inserted_mass(derived, seg.last_insert_step)
+    requested = expected_inserted_particles(derived, seg.last_insert_step)
+    shortfall = 1.0 - seg.total_inserted / requested if requested > 0 else 0.0
+    if shortfall > MAX_INSERTION_SHORTFALL:
+        raise SimulationError(
+            f"{out}: the feed fell short: {seg.total_inserted} particles inserted of {requested:.1f} requested "
+            f"({shortfall:.1%} short, at most {MAX_INSERTION_SHORTFALL:.0%} allowed)",
+            tail,
+        )
+    return expected
 
 
 def compress_dumps(post: Path) -> list[Path]:

@@ -6,8 +6,11 @@ must respect (:mod:`~granmix.scenes.limits`), contact constants
 the engine block and templates every type shares (:mod:`~granmix.scenes.engine`), the
 scene-type protocol (:mod:`~granmix.scenes.protocol`) and its registry
 (:mod:`~granmix.scenes.types`), one module per scene type (:mod:`~granmix.scenes.heap`,
-:mod:`~granmix.scenes.chute`, the stability battery's heap, the binary collision) and the
-cost model (:mod:`~granmix.scenes.cost`). Scenes compute; they write no files (the
-run-directory layer, :mod:`granmix.runs.rundir`, writes what they return). May import:
+:mod:`~granmix.scenes.chute`, the stability battery's heap :mod:`~granmix.scenes.battery`,
+the binary collision :mod:`~granmix.scenes.collision`) and the
+cost model (:mod:`~granmix.scenes.cost`). Scenes compute; they write no run directory
+(the run-directory layer, :mod:`granmix.runs.rundir`, writes what they return); the
+binary collision alone runs its own two-particle engine job in a temporary directory,
+because it verifies the contact constants this stage computes. May import:
 :mod:`granmix.core` only.
 """

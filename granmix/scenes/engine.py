@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from granmix.core.constants import GRAVITY
 from granmix.core.schema import PACKAGE_DIR
 from granmix.scenes.contacts import type_matrix
 
@@ -109,7 +110,7 @@ def engine_block(scene: Mapping[str, Any], species: list[dict[str, Any]]) -> dic
     Returns
     -------
     dict
-        ``dt`` (s), ``steps_total``, the dump, restart and thermo intervals in steps,
+        ``gravity`` (m/s^2), ``dt`` (s), ``steps_total``, the dump, restart and thermo intervals in steps,
         ``dump_interval`` (s), ``n_types``, ``wall_type``, ``masses`` (kg), the contact
         matrix and the friction matrix.
     """
@@ -128,6 +129,7 @@ def engine_block(scene: Mapping[str, Any], species: list[dict[str, Any]]) -> dic
         for i in range(n_types)
     ]
     return {
+        "gravity": GRAVITY,
         "wall_type": wall_type,
         "n_types": n_types,
         "masses": masses,

@@ -27,7 +27,7 @@ MIN_STABLE_STEPS_PER_COLLISION = 10
 #: (``docs/stability.md``): over a sweep of contact phases, the worst contact-duration
 #: error is 6.0 % at N = 12 and 4.6 % at N = 15.
 MIN_STEPS_PER_COLLISION = 15
-#: Largest overlap scale (:func:`granmix.studies.stability.overlap_scale`: the peak overlap, in
+#: Largest overlap scale (:func:`overlap_scale`: the peak overlap, in
 #: smallest diameters, of a heavy particle landing at 1 m/s on a light one backed by the
 #: heap) accepted without a :class:`~granmix.core.errors.SoftContactWarning`. Above it the
 #: battery's runs stayed stable (no energy growth, no loss) but overlapped by more than

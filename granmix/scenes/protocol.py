@@ -27,7 +27,7 @@ type it holds. A scene type provides:
 ``analysis``
     Which measurement applies to its dumps: ``"deposit"`` (the heap's segregated
     deposit, :mod:`granmix.measure.deposit`) or ``"layer"`` (the chute's flowing
-    layer kinematics, :mod:`granmix.measure.kinematics`).
+    layer kinematics, :mod:`granmix.measure.layer`).
 ``key_fields``
     The dotted scene fields that identify a case in tables (``species.R_d``, ...).
 

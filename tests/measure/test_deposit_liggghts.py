@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from granmix.measure.deposit import MIXED_BAND, analyse_run
+from granmix.core.constants import MIXED_BAND
+from granmix.measure.deposit import analyse_run
 
 pytestmark = pytest.mark.liggghts
 

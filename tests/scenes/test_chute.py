@@ -103,7 +103,7 @@ def test_render_refuses_to_overwrite_another_scene(tmp_path: Path) -> None:
 @pytest.mark.liggghts
 def test_large_particles_rise_at_equal_density(tmp_path: Path, liggghts_exe: str) -> None:
     """A real chute at R_d = 1.5, R_rho = 1: the sheared bins give w_l > 0 beyond three errors."""
-    from granmix.studies.calibration import measure_run, select_bins
+    from granmix.measure.layer import measure_run, select_bins
     from granmix.runs.runner import run
 
     out = render_chute(CI_CHUTE, tmp_path / "chute")

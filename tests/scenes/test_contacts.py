@@ -1,4 +1,4 @@
-"""Contact constants: closed forms, and the real engine reproducing t_c and e."""
+"""Contact constants: closed forms (the real engine reproducing them: tests/scenes/test_collision.py)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,6 @@ import math
 
 import pytest
 
-from granmix.scenes.layering import load_scene
 from granmix.scenes.contacts import collision_time, pair_constants, restitution_of, type_matrix
 from granmix.core.errors import ConfigError
 
@@ -38,48 +37,3 @@ def test_bad_contact_values_are_refused(kwargs: dict[str, float], field: str) ->
     args = {"t_c": 5e-4, "restitution": 0.2, "kt_over_kn": 0.3} | kwargs
     with pytest.raises(ConfigError, match=field):
         pair_constants(MASS, MASS, **args)
-
-
-PAIRS = [("small", "small"), ("small", "large"), ("large", "large"), ("small", "wall"), ("large", "wall")]
-
-
-@pytest.mark.liggghts
-@pytest.mark.filterwarnings("ignore::granmix.core.errors.SoftContactWarning")
-@pytest.mark.parametrize("R_rho", [0.1, 1.0, 10.0])
-@pytest.mark.parametrize("pair", PAIRS, ids=["-".join(p) for p in PAIRS])
-def test_liggghts_binary_collision_matches_request(liggghts_exe: str, R_rho: float, pair: tuple[str, str]) -> None:
-    from granmix.scenes.collision import measure_collision
-
-    scene = load_scene("tiny", {"species": {"R_rho": R_rho, "R_d": 1.5}, "feed": {"c_l": 0.5}})
-    result = measure_collision(scene, pair, steps_per_collision=1000, liggghts=liggghts_exe)
-    assert abs(result.t_c_error) < 0.01, result
-    assert abs(result.restitution_error) < 0.01, result
-
-
-@pytest.mark.liggghts
-@pytest.mark.parametrize("species", ["small", "large"])
-def test_liggghts_mesh_wall_collision_matches_request(liggghts_exe: str, species: str) -> None:
-    from granmix.scenes.collision import measure_collision
-
-    scene = load_scene("tiny", {"species": {"R_rho": 3.0}, "feed": {"c_l": 0.5}})
-    result = measure_collision(scene, (species, "wall"), wall="mesh", liggghts=liggghts_exe)
-    assert abs(result.t_c_error) < 0.01, result
-    assert abs(result.restitution_error) < 0.01, result
-
-
-@pytest.mark.liggghts
-def test_liggghts_collision_detects_wrong_damping(liggghts_exe: str, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The measurement has teeth: doubling gamma_n (a unit slip) is caught."""
-    import granmix.scenes.heap as scenes
-    from granmix.scenes.collision import measure_collision
-
-    real_derive = scenes.derive
-
-    def doubled_damping(scene):
-        d = real_derive(scene)
-        d["contacts"] = [[dict(c, gamma_n=2.0 * c["gamma_n"]) for c in row] for row in d["contacts"]]
-        return d
-
-    monkeypatch.setattr(scenes, "derive", doubled_damping)
-    result = measure_collision(load_scene("tiny", {"feed": {"c_l": 0.5}}), ("small", "small"), liggghts=liggghts_exe)
-    assert abs(result.restitution_error) > 0.5

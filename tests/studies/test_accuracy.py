@@ -13,7 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from granmix.studies import accuracy as acc
+from granmix.core.classify import side
+from granmix.studies.accuracy.choose import choose_defaults, duration_needed, resolves, scaling_bias
+from granmix.studies.accuracy.measure import collect
+from granmix.studies.accuracy.report import report
+from granmix.studies.accuracy.runs import apply_stop, cost_share, particle_steps, write_run_dir
+from granmix.studies.accuracy.study import AXES, RECORD, RunSpec, load_study, resolve_scene
 from granmix.scenes.limits import MIN_STEPS_PER_COLLISION
 from granmix.scenes.layering import load_scene
 from granmix.core.errors import ConfigError
@@ -38,7 +43,7 @@ STUDY = {
 def study(**changes):
     data = copy.deepcopy(STUDY)
     data.update(changes)
-    return acc.load_study(data, label="test.yaml")
+    return load_study(data, label="test.yaml")
 
 
 def test_load_study_runs_and_axes():
@@ -83,7 +88,7 @@ def test_heap_points_refused(points, heaps, message):
 
 def test_repository_study_configs_load():
     for name in ("accuracy.yaml", "accuracy-cluster.yaml"):
-        s = acc.load_study(REPO / "workflow" / "config" / name)
+        s = load_study(REPO / "workflow" / "config" / name)
         assert {"rising", "mixed", "sinking", "feed-0.6"} <= set(s.points)
         assert min(s.timestep_values) == 10
 
@@ -102,14 +107,14 @@ def test_load_study_refuses(change, message):
 def test_study_only_path_skips_only_the_step_limit():
     with pytest.raises(ConfigError, match="steps_per_collision"):
         load_scene("tiny", {"run": {"steps_per_collision": 10}})  # users are still refused
-    scene, only = acc.resolve_scene("tiny", {"run": {"steps_per_collision": 10}}, label="t")
+    scene, only = resolve_scene("tiny", {"run": {"steps_per_collision": 10}}, label="t")
     assert only and scene["run"]["steps_per_collision"] == 10
     assert scene == load_scene("tiny", {"run": {"steps_per_collision": 20}}) | {
         "run": {**scene["run"]}}  # identical apart from N
     # every other cross-field check still applies on the study-only path
     with pytest.raises(ConfigError, match="geometry.gap"):
-        acc.resolve_scene("tiny", {"run": {"steps_per_collision": 10}, "geometry": {"gap": 0.005}}, label="t")
-    scene20, only20 = acc.resolve_scene("tiny", {"run": {"steps_per_collision": 20}}, label="t")
+        resolve_scene("tiny", {"run": {"steps_per_collision": 10}, "geometry": {"gap": 0.005}}, label="t")
+    scene20, only20 = resolve_scene("tiny", {"run": {"steps_per_collision": 20}}, label="t")
     assert not only20 and scene20 == load_scene("tiny", {"run": {"steps_per_collision": 20}})
 
 
@@ -118,17 +123,17 @@ def test_write_run_dir_study_only(tmp_path):
 
     s = study()
     spec = [r for r in s.runs if r.study_only][0]
-    out = acc.write_run_dir(spec, tmp_path / spec.id)
+    out = write_run_dir(spec, tmp_path / spec.id)
     doc = json.loads((out / "scene.json").read_text())
     assert doc["study_only"] is True and "below the validation limit" in doc["study_only_reason"]
     scene, derived = load_run(out)
     assert derived["dt"] == pytest.approx(scene["contacts"]["t_c"] / 10)
     assert (out / "in.liggghts").read_text().count("timestep") >= 1
     assert (out / "meshes" / "bottom.stl").exists()
-    acc.write_run_dir(spec, out)  # the same scene again is accepted
+    write_run_dir(spec, out)  # the same scene again is accepted
     other = [r for r in s.runs if not r.study_only][0]
     with pytest.raises(ConfigError, match="different scene"):
-        acc.write_run_dir(acc.RunSpec(**{**spec.__dict__, "scene": other.scene}), out)
+        write_run_dir(RunSpec(**{**spec.__dict__, "scene": other.scene}), out)
 
 
 def _fake_log(path: Path, pairs):
@@ -141,19 +146,19 @@ def test_particle_steps_and_cost_share(tmp_path):
     # The heap fills linearly: atoms = step / 10, so work(step) = step^2 / 20 and half
     # the steps cost a quarter of the work.
     _fake_log(tmp_path / "log.liggghts", [(s, s // 10) for s in range(0, 1001, 100)])
-    steps, work = acc.particle_steps(tmp_path)
+    steps, work = particle_steps(tmp_path)
     assert work[-1] == pytest.approx(1000 ** 2 / 20)
-    assert acc.cost_share(steps, work, 500) == pytest.approx(0.25)
-    assert acc.cost_share(steps, work, 1000) == pytest.approx(1.0)
+    assert cost_share(steps, work, 500) == pytest.approx(0.25)
+    assert cost_share(steps, work, 1000) == pytest.approx(1.0)
 
 
 def test_resolves_rule():
-    assert acc.resolves(0.0, 0.0075)
-    assert not acc.resolves(0.0, 0.0076)
-    assert acc.resolves(-0.005, 0.005)
-    assert not acc.resolves(float("nan"), 0.001)
-    assert not acc.resolves(0.001, None)
-    assert acc.resolves(0.01, 0.004, band=0.015, sigmas=1)
+    assert resolves(0.0, 0.0075)
+    assert not resolves(0.0, 0.0076)
+    assert resolves(-0.005, 0.005)
+    assert not resolves(float("nan"), 0.001)
+    assert not resolves(0.001, None)
+    assert resolves(0.01, 0.004, band=0.015, sigmas=1)
 
 
 def _record(spec, offset, se, wall, durations=()):
@@ -162,7 +167,7 @@ def _record(spec, offset, se, wall, durations=()):
             "width_m": spec.scene["geometry"]["width"], "gap_m": 0.01, "ranks": 1, "finished": True}
     whole = {**base, "duration_s": 1.5, "wall_s": wall, "cpu_s": wall, "particles": 1000,
              "particle_steps": 1e6, "xbar_l": 0.5 + offset, "offset": offset, "uncertainty": se,
-             "class": "mixed" if abs(offset) <= 0.015 else ("rising" if offset > 0 else "sinking"),
+             "class": side(offset),
              "t_start_s": 0.3, "steady": True, "deposited_particles": 800}
     rows = [{**whole, "duration_s": t, "wall_s": wall * (t / 1.5) ** 2, "cpu_s": wall * (t / 1.5) ** 2,
              "offset": o, "xbar_l": 0.5 + o, "uncertainty": u} for t, o, u in durations]
@@ -189,8 +194,8 @@ def _synthetic_records(s):
 
 def test_collect_choose_defaults_and_bias():
     s = study()
-    table = acc.collect(s, _synthetic_records(s))
-    assert set(table["axis"]) == set(acc.AXES)
+    table = collect(s, _synthetic_records(s))
+    assert set(table["axis"]) == set(AXES)
     dur = table[table["axis"] == "duration"]
     assert len(dur) == 6
     mixed = dur[dur["point"] == "mixed"].set_index("setting")
@@ -201,12 +206,12 @@ def test_collect_choose_defaults_and_bias():
     assert list(ts.index) == [10, 20, 40]
     assert ts.loc[10, "deviation"] == pytest.approx(0.029) and not ts.loc[10, "resolves"]
     assert ts.loc[20, "resolves"]
-    d = acc.choose_defaults(table, s)
+    d = choose_defaults(table, s)
     assert d["duration"]["setting"] == 1.0 and d["duration"]["resolved"]
     assert d["timestep"]["setting"] == 20 and d["timestep"]["default"] == max(20, MIN_STEPS_PER_COLLISION)
     # the small heap deviates by 0.002 - 0.012 = -0.010; + 2 x 0.003 = 0.016 > 0.015
     assert d["scale"]["setting"] == "wide"
-    bias = acc.scaling_bias(table, s)
+    bias = scaling_bias(table, s)
     assert len(bias) == 1
     b = bias[0]
     assert (b["small"], b["large"]) == ("small", "wide")
@@ -222,7 +227,7 @@ def test_choose_defaults_says_when_nothing_resolves():
         r["run"]["uncertainty"] = 0.02
         for row in r["duration"]:
             row["uncertainty"] = 0.02
-    d = acc.choose_defaults(acc.collect(s, rec), s)
+    d = choose_defaults(collect(s, rec), s)
     assert d["duration"]["setting"] is None and "no setting resolves" in d["duration"]["reason"]
     assert d["timestep"]["provisional"] and not d["timestep"]["resolved"]
 
@@ -232,9 +237,9 @@ def test_missing_records_are_left_out():
     rec = _synthetic_records(s)
     wide = [r.id for r in s.runs if r.heap == "wide"][0]
     del rec[wide]
-    table = acc.collect(s, rec)
+    table = collect(s, rec)
     assert "wide" not in set(table["setting"].astype(str))
-    assert acc.scaling_bias(table, s) == []
+    assert scaling_bias(table, s) == []
 
 
 def test_report_writes_table_figures_and_defaults(tmp_path):
@@ -242,10 +247,10 @@ def test_report_writes_table_figures_and_defaults(tmp_path):
     for rid, rec in _synthetic_records(s).items():
         d = s.run_dir(rid, tmp_path)
         d.mkdir(parents=True)
-        (d / acc.RECORD).write_text(json.dumps(rec))
-    summary = acc.report(s, root=tmp_path)
+        (d / RECORD).write_text(json.dumps(rec))
+    summary = report(s, root=tmp_path)
     out = tmp_path / "acc-test"
-    for axis in acc.AXES:
+    for axis in AXES:
         assert (out / f"accuracy-{axis}.png").stat().st_size > 0
         assert (out / f"accuracy-{axis}.pdf").stat().st_size > 0
     import pandas as pd
@@ -262,7 +267,7 @@ def test_report_without_records_fails(tmp_path):
     from granmix.core.errors import AnalysisError
 
     with pytest.raises(AnalysisError, match="no run of study"):
-        acc.report(study(), root=tmp_path)
+        report(study(), root=tmp_path)
 
 
 def test_timestep_end_time_stops_the_other_steps_only(tmp_path):
@@ -273,19 +278,19 @@ def test_timestep_end_time_stops_the_other_steps_only(tmp_path):
         study(timestep={"points": ["mixed"], "steps_per_collision": [10, 20], "end_time": 2.0})
     spec = [r for r in s.runs if r.steps_per_collision == 40][0]
     # a directory rendered for the whole duration (same scene) is brought to the stop
-    full = acc.RunSpec(**{**spec.__dict__, "stop_time": None})
-    out = acc.write_run_dir(full, tmp_path / spec.id)
+    full = RunSpec(**{**spec.__dict__, "stop_time": None})
+    out = write_run_dir(full, tmp_path / spec.id)
     whole = json.loads((out / "scene.json").read_text())["derived"]
-    assert acc.apply_stop(spec, out)
+    assert apply_stop(spec, out)
     doc = json.loads((out / "scene.json").read_text())
     dt = doc["derived"]["dt"]
     assert doc["derived"]["steps_total"] == round(1.0 / dt) < whole["steps_total"]
     assert doc["derived"]["geometry"] == whole["geometry"]  # same box and feed
     assert doc["stop_time_s"] == 1.0
     assert f"run             {round(1.0 / dt)} upto" in (out / "in.liggghts").read_text()
-    assert not acc.apply_stop(spec, out)  # already applied
+    assert not apply_stop(spec, out)  # already applied
     (out / "run.json").write_text("{}")
-    assert not acc.apply_stop(spec, out)  # a finished run is never changed
+    assert not apply_stop(spec, out)  # a finished run is never changed
 
 
 def test_timestep_rows_use_the_comparison_record():
@@ -295,7 +300,7 @@ def test_timestep_rows_use_the_comparison_record():
         if r.point == "mixed" and r.heap == "small":
             rec[r.id]["timestep"] = {**rec[r.id]["run"], "duration_s": 1.0, "offset": 0.01 * r.steps_per_collision / 10,
                                      "uncertainty": 0.001}
-    ts = acc.collect(s, rec)
+    ts = collect(s, rec)
     ts = ts[ts["axis"] == "timestep"].set_index("setting")
     assert ts.loc[40, "offset"] == pytest.approx(0.04) and ts.loc[40, "deviation"] == 0
     assert ts.loc[20, "deviation"] == pytest.approx(-0.02)
@@ -309,8 +314,8 @@ def test_duration_needed_extrapolates_the_uncertainty():
     for r in rec.values():
         for row in r["duration"]:
             row["uncertainty"] = 0.01 / np.sqrt(row["duration_s"] - 0.3)
-    table = acc.collect(s, rec)
-    need = {n["point"]: n for n in acc.duration_needed(table, s)}
+    table = collect(s, rec)
+    need = {n["point"]: n for n in duration_needed(table, s)}
     assert set(need) == {"rising", "mixed"}
     assert need["mixed"]["a"] == pytest.approx(0.01)
     assert need["mixed"]["duration_needed_s"] == pytest.approx(0.3 + (2 * 0.01 / 0.015) ** 2)
@@ -324,11 +329,11 @@ def test_provisional_setting_when_noise_hides_the_band():
     for r in s.runs:  # every time step agrees within the noise, but the noise is too large to resolve the band
         if r.point == "mixed" and r.heap == "small":
             rec[r.id]["run"].update(offset=0.004 * (r.steps_per_collision == 10), uncertainty=0.01)
-    table = acc.collect(s, rec)
+    table = collect(s, rec)
     ts = table[table["axis"] == "timestep"].set_index("setting")
     assert not ts["resolves"].any() and ts["consistent"].all()
     assert ts.loc[10, "deviation_se"] == pytest.approx(np.hypot(0.01, 0.01))
-    d = acc.choose_defaults(table, s)["timestep"]
+    d = choose_defaults(table, s)["timestep"]
     assert d["setting"] == 10 and d["provisional"] and not d["resolved"]
     assert d["default"] == MIN_STEPS_PER_COLLISION
     assert d["shift_bound"] == pytest.approx(0.004 + 2 * np.hypot(0.01, 0.01))
@@ -345,5 +350,5 @@ def test_committed_study_and_the_doc_show_the_same_table():
     rows = pd.read_csv(REPO / "docs" / "accuracy" / "accuracy.csv")
     assert len(table.splitlines()) == len(rows) + 2
     # Every run of the study as committed is in the table.
-    s = acc.load_study(REPO / "workflow" / "config" / "accuracy.yaml")
+    s = load_study(REPO / "workflow" / "config" / "accuracy.yaml")
     assert {(p, a) for p, a in zip(rows["point"], rows["axis"])} >= {(r.point, a) for r in s.runs for a in r.axes}

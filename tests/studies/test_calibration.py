@@ -9,21 +9,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from granmix.studies.calibration import (
-    TABLE_COLUMNS,
-    analyse_table,
-    build_set,
-    case_id,
-    cases,
-    fit_point,
-    fit_surface_poly,
-    load_calibration,
-    read_table,
-    select_bins,
-    write_table,
-)
-from granmix.model.coefficients import CoefficientSet, load_coefficients
 from granmix.core.errors import AnalysisError, ConfigError
+from granmix.core.ids import case_id
+from granmix.measure.layer import TABLE_COLUMNS, select_bins
+from granmix.model.coefficients import CoefficientSet, load_coefficients
+from granmix.studies.calibration.build import analyse_table, build_set
+from granmix.studies.calibration.config import cases, load_calibration, plan, runtime_minutes
+from granmix.studies.calibration.fit import fit_point, fit_surface_poly, fit_table
+from granmix.studies.calibration.runs import measure_cases, read_table, render_cases, run_cases, run_costs, write_table
 
 REPO = Path(__file__).resolve().parents[2]
 SHIPPED = REPO / "granmix" / "data" / "coefficients" / "granmix-chute-v1.yaml"
@@ -213,7 +206,58 @@ def test_cases_have_stable_ids_and_the_planned_count() -> None:
     assert len(cs) == n_fit + (len(cfg["held_out"]) + len(cfg["seed_repeat"]["points"])) * len(cfg["c_l"])
     assert len({c.id for c in cs}) == len(cs)
     assert [c.role for c in cs[:n_fit]] == ["fit"] * n_fit and cs[-1].role == "repeat"
-    assert case_id(cs[0].scene) == cs[0].id
+    assert case_id(cs[0].scene, numbers="as-written") == cs[0].id
+
+
+@pytest.mark.parametrize("name, config", [("granmix-chute-v1", "calibration-quick.yaml"),
+                                          ("granmix-chute-v2", "calibration.yaml")])
+def test_case_ids_are_the_ones_the_shipped_tables_are_keyed_on(name: str, config: str) -> None:
+    """The ids of ``cases()`` must not change: the shipped bins and costs tables name them."""
+    cs = {c.id: c for c in cases(load_calibration(REPO / "workflow" / "config" / config))}
+    costs = pd.read_csv(SHIPPED.with_name(f"{name}.costs.csv"), dtype={"case": str})
+    assert set(costs["case"]) == set(cs)
+    first = costs.iloc[0]
+    case = cs[first["case"]]
+    assert (case.role, case.R_d, case.R_rho, case.c_l, case.seed) == (
+        first["role"], first["R_d"], first["R_rho"], first["c_l0"], first["seed"])
+    bins = pd.read_csv(SHIPPED.with_name(f"{name}.bins.csv"), dtype={"case": str}, usecols=["case"])
+    assert set(bins["case"]) <= set(cs)
+
+
+def test_render_cases_writes_chute_run_directories_with_their_case_record(tmp_path: Path) -> None:
+    from granmix.runs.rundir import read_case_record, read_scene_doc
+
+    cfg = load_calibration(QUICK)
+    case = cases(cfg)[1]
+    dirs = render_cases(cfg, tmp_path, only=[case.id])
+    assert dirs == [tmp_path / case.id]
+    assert read_case_record(dirs[0]) == case.record()
+    doc = read_scene_doc(dirs[0])
+    assert doc["scene_type"] == "chute" and doc["scene"] == case.scene and doc["derived"]["kind"] == "chute"
+    # Nothing has run: no costs, nothing to measure; an unknown id is refused before anything runs.
+    assert run_costs(cfg, tmp_path).empty
+    with pytest.raises(AnalysisError, match="no finished calibration run"):
+        measure_cases(cfg, tmp_path)
+    with pytest.raises(ConfigError, match=r"case id\(s\) \['nope'\] are not in this calibration"):
+        run_cases(cfg, tmp_path, only=["nope"])
+    with pytest.raises(ConfigError, match="shard = 2/2"):
+        run_cases(cfg, tmp_path, shard=(2, 2))
+
+
+def test_run_time_and_plan_come_from_the_one_cost_model() -> None:
+    """runtime_minutes is estimate_cost's chute limit: the old attempt * (2 work / 5e6 / 60 + 5), rounded up."""
+    from granmix.scenes.chute import work
+
+    cfg = load_calibration(QUICK)
+    cs = cases(cfg)
+    for case in (cs[0], cs[-1]):
+        w = work(case.scene)
+        for attempt in (1, 2):
+            assert runtime_minutes(case, attempt) == math.ceil(attempt * (2 * w.particle_steps / 5e6 / 60 + 5))
+    p = plan(cfg, throughput=5.5e6, jobs=2)
+    assert p["runs"] == len(cs) and p["largest_run"] == max(work(c.scene).particles for c in cs)
+    assert p["particle_steps"] == sum(work(c.scene).particle_steps for c in cs)
+    assert p["hours"] == pytest.approx(p["particle_steps"] / 1.1e7 / 3600)
 
 
 @pytest.mark.parametrize("name", ["calibration.yaml", "calibration-cluster.yaml", "calibration-quick.yaml"])
@@ -244,8 +288,6 @@ def test_shipped_set_loads_and_refits_from_its_bins_table(name: str, config: str
 
 
 def test_shear_trend_finds_a_dependence_on_the_shear_rate() -> None:
-    from granmix.studies.calibration import fit_table
-
     rng = np.random.default_rng(4)
     t = _table_from_model(rng)
     t = t[t["role"] == "fit"].copy()

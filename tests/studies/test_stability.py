@@ -16,8 +16,12 @@ from granmix.cli import build_parser
 from granmix.scenes.layering import load_scene
 from granmix.measure.dumps import dump_files, read_frames
 from granmix.core.errors import ConfigError
-from granmix.runs.rundir import load_run, render
-from granmix.studies.stability import SAMPLE_COLUMNS, SAMPLES_FILE, Indicators, Thresholds, battery, frame_overlaps, judge, markdown_table, propose_limits, read_samples, read_table, render_case, resolve_battery_scene, scene_spec
+from granmix.runs.rundir import load_run, read_scene_doc, render
+from granmix.scenes.battery import SAMPLES_FILE, resolve_battery_scene
+from granmix.studies.stability.cases import Thresholds, battery, scene_spec
+from granmix.studies.stability.measure import SAMPLE_COLUMNS, Indicators, frame_overlaps, judge, read_samples, verdict_of
+from granmix.studies.stability.report import markdown_table, propose_limits, read_table
+from granmix.studies.stability.run import render_case
 from granmix.scenes.limits import overlap_scale
 
 REPO = Path(__file__).resolve().parents[2]
@@ -79,6 +83,18 @@ def test_battery_template_adds_only_the_measurements(tmp_path: Path) -> None:
     assert extra and all(line.startswith(("compute", "variable", "fix             st_out", "#")) or not line.strip() for line in extra)
     _, derived = load_run(out)
     assert derived["dump_every"] % derived["stability"]["every"] == 0
+
+
+def test_render_case_records_the_case_and_refuses_another_scene_in_its_directory(tmp_path: Path) -> None:
+    cases = {c.name: c for c in battery()}
+    out = render_case(cases["N20"], tmp_path / "case")
+    doc = read_scene_doc(out)
+    assert doc["scene_type"] == "heap" and doc["battery_case"]["name"] == "N20"
+    assert (out / "meshes" / "bottom.stl").read_text().startswith("solid")
+    assert render_case(cases["N20"], out) == out  # the same scene is rewritten in place
+    with pytest.raises(ConfigError, match="already holds a different scene"):
+        render_case(cases["N4"], out)
+    assert read_scene_doc(out)["battery_case"]["name"] == "N20"
 
 
 # ----------------------------------------------------------------------------- indicators
@@ -234,8 +250,6 @@ def test_every_scene_the_battery_warns_about_warns_at_validation(row: dict) -> N
 
 
 def test_verdicts() -> None:
-    from granmix.studies.stability import verdict_of
-
     assert verdict_of([]) == "pass"
     assert verdict_of(["pair overlap 15.9% > 10%", "wall overlap 11.0% > 10%"]) == "warn"
     assert verdict_of(["pair overlap 15.9% > 10%", "3 lost, 0 outside the walls"]) == "fail"

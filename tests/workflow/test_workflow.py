@@ -217,3 +217,17 @@ def test_killed_workflow_recomputes_only_unfinished_cases(tmp_path: Path) -> Non
     report = snakemake(work, "--report", "report.html", config=config)
     assert report.returncode == 0, report.stdout
     assert (work / "report.html").stat().st_size > 10_000
+
+
+def test_a_chute_grid_is_refused_by_the_heap_workflow_before_any_job(tmp_path: Path) -> None:
+    chute = tmp_path / "chute.yaml"
+    chute.write_text("mixture: {c_l: 0.5}\n")
+    grid = tmp_path / "chute-grid.yaml"
+    grid.write_text(yaml.safe_dump({"grid": "c", "scene_type": "chute", "scene": str(chute),
+                                    "series": [{"name": "s", "points": [{"mixture.c_l": 0.3}]}]}))
+    work = tmp_path / "work"
+    work.mkdir()
+    proc = snakemake(work, "--cores", "1", "-n", config=grid)
+    assert proc.returncode != 0
+    assert str(grid) in proc.stdout and "scene_type = 'chute': the grid workflow measures heap deposits" in proc.stdout
+    assert not (work / "results").exists()

@@ -31,7 +31,7 @@ duration:
   end_times: [1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0]
 timestep:
   points: [rising, mixed, sinking, feed-0.6]
-  # N = 10 is below the scene validation limit (granmix.scenes.layering.MIN_STEPS_PER_COLLISION);
+  # N = 10 is below the scene validation limit (granmix.scenes.limits.MIN_STEPS_PER_COLLISION);
   # the study builds it on its study-only path to measure what the limit protects.
   steps_per_collision: [10, 20, 40, 80]
   # Compared on the deposit up to 3 s: the N = 10, 40 and 80 runs keep the 4 s scene

@@ -1,5 +1,5 @@
 # The test grid: three `tiny` heaps on two MPI ranks each, a couple of seconds per run.
-# Used by tests/test_workflow.py and by the SLURM test (tests/test_slurm.py), which runs
+# Used by tests/workflow/test_workflow.py and by the SLURM test (tests/workflow/test_slurm.py), which runs
 # it under both profiles and compares results/test/summary.csv.
 grid: test
 description: Three tiny heaps at feed c_l = 0.1 at R_d 1.5 (R_rho 1 and 3) and R_d 1.25 (R_rho 2), for tests.

@@ -5,7 +5,7 @@
 #   snakemake accuracy --configfile workflow/config/accuracy-cluster.yaml --profile workflow/profiles/slurm
 #
 # The config is a study (workflow/schemas/accuracy.schema.yaml), not a grid; this file
-# reads it only when it has a `study` key. granmix.studies.accuracy.load_study checks it and
+# reads it only when it has a `study` key. granmix.studies.accuracy.study.load_study checks it and
 # resolves every run before any job starts. Each run is one job (render if needed, run
 # LIGGGHTS, record the CPU time), then one measurement job (the whole run and, for a
 # point's reference run, the deposit up to each end time), then one report job that
@@ -15,7 +15,7 @@
 # written when the run has finished; the run directory with its restart files is not
 # an output, so a killed job resumes from its newest restart file.
 
-from granmix.studies.accuracy import load_study
+from granmix.studies.accuracy.study import load_study
 from granmix.scenes.cost import estimate_cost
 
 

@@ -6,15 +6,16 @@
 # The calibration file (workflow/schemas/calibration.schema.yaml) is the config itself
 # when it has a `fit:` section, else the file named by `calibration:` in the config
 # (default workflow/config/calibration.yaml). It is checked by
-# granmix.studies.calibration.load_calibration, the same check as `granmix calibrate plan`.
+# granmix.studies.calibration.config.load_calibration, the same check as `granmix calibrate plan`.
 # Outputs go to results/calibration/<name>/: runs/<case id>/ (one chute run directory
 # per case, resumable like the heap runs), bins.csv (the raw per-bin measurements),
 # costs.csv, <name>.yaml (the coefficient set) and report/ (report.md, fits.png).
 #
-# Run time for schedulers: particles x steps / 5e6 particle-steps/s (measured 5.5e6 per
-# CPU-second for the chute on one rank), a factor 2 of margin, 5 minutes of start-up.
+# Run time for schedulers (granmix.scenes.cost.estimate_cost, the one cost model):
+# particles x steps / 5e6 particle-steps/s (measured 5.5e6 per CPU-second for the chute
+# on one rank), a factor 2 of margin, 5 minutes of start-up, rounded up to a minute.
 
-from granmix.studies.calibration import cases as calibration_cases, load_calibration, runtime_minutes
+from granmix.studies.calibration.config import cases as calibration_cases, load_calibration, runtime_minutes
 
 CALIBRATION_FILE = (
     None if "fit" in config else config.get("calibration", os.path.join(workflow.basedir, "workflow", "config", "calibration.yaml"))

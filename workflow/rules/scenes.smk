@@ -25,7 +25,8 @@ rule case:
         # decision, stay the same.
         scene=lambda wildcards: GRID.case(wildcards.id).scene_json(),
         dir=lambda wildcards, output: os.path.dirname(output.case),
+        scene_type=GRID.scene_type,
     conda:
         "../envs/granmix.yaml"
     shell:
-        "granmix case {params.scene:q} --id {wildcards.id} -o {params.dir} > {log} 2>&1"
+        "granmix case {params.scene:q} --scene-type {params.scene_type} --id {wildcards.id} -o {params.dir} > {log} 2>&1"

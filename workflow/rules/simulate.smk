@@ -42,8 +42,8 @@ rule simulate:
     resources:
         tasks=GRID.ranks,
         mpi=GRID.mpi,
-        runtime=lambda wildcards, attempt: estimate_cost(GRID.case(wildcards.id).scene, GRID.ranks, attempt).runtime_min,
-        mem_mb=lambda wildcards: estimate_cost(GRID.case(wildcards.id).scene, GRID.ranks).mem_mb,
+        runtime=lambda wildcards, attempt: estimate_cost(GRID.case(wildcards.id).scene, GRID.ranks, attempt, scene_type=GRID.scene_type).runtime_min,
+        mem_mb=lambda wildcards: estimate_cost(GRID.case(wildcards.id).scene, GRID.ranks, scene_type=GRID.scene_type).mem_mb,
     conda:
         "../envs/granmix.yaml"
     shell:

@@ -5,7 +5,7 @@ description: >
   The error-against-run-time study (docs/accuracy.md): a few representative points, each
   run at a reference setting, and three axes that change one setting at a time --
   simulated duration (one run analysed at increasing end times), time step
-  N = t_c / dt, and heap size. granmix.studies.accuracy resolves every run through the scene
+  N = t_c / dt, and heap size. granmix.studies.accuracy.study resolves every run through the scene
   schema before any job starts. Paths are relative to the directory the workflow runs in.
 type: object
 additionalProperties: false
@@ -107,7 +107,7 @@ properties:
     additionalProperties: false
     description: >
       Time-step axis: each point rerun at N = t_c / dt. Values below the scene
-      validation limit are built by the study-only path of granmix.studies.accuracy
+      validation limit are built by the study-only path of granmix.studies.accuracy.study
       (every other scene check still applies) and are never offered to users.
     required: [points, steps_per_collision]
     properties:

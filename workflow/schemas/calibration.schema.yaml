@@ -90,7 +90,7 @@ properties:
   analysis:
     type: object
     additionalProperties: false
-    description: How w_l, gamma_dot and c_l are measured in each run.
+    description: How w_l, gamma_dot and c_l are measured in each run (granmix.measure.layer.measure_run) and which bins are fitted (granmix.measure.layer.select_bins).
     default: {}
     properties:
       t_start:

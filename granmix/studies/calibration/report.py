@@ -1,0 +1,123 @@
+"""The fit report of a calibration: Markdown tables of every fit and check, and a figure of the fits.
+
+:func:`report_text` writes the point fits with their form tests, the equilibrium
+concentrations, the surfaces, the surface against every point, the seed repeats, the
+sensitivity to the selection, the physics anchors and the cost; :func:`plot_fits` draws
+one panel per point. Both read the result of
+:func:`granmix.studies.calibration.build.analyse_table`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+
+def _fmt(v: Any, nd: int = 4) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return str(v)
+    return "nan" if not math.isfinite(f) else f"{f:.{nd}g}"
+
+
+def _md_table(df: "pd.DataFrame", cols: Sequence[str]) -> str:
+    head = "| " + " | ".join(cols) + " |\n| " + " | ".join("---" for _ in cols) + " |\n"
+    body = "".join("| " + " | ".join(_fmt(r[c]) for c in cols) + " |\n" for _, r in df.iterrows())
+    return head + body
+
+
+def report_text(cfg: Mapping[str, Any], result: Mapping[str, Any], costs: "pd.DataFrame | None" = None) -> str:
+    """The fit report as Markdown: point fits, form test, surfaces, held-out and seed checks, anchors, cost."""
+    import pandas as pd
+
+    fits, checks, seeds = result["fits"], result["checks"], result["seeds"]
+    s1, s2 = result["surfaces"]
+    lines = [f"# Calibration {cfg['name']}\n"]
+    lines.append("## Point fits: w_l/(gamma_dot d_s) = (1 - c_l)(C_1 + C_2 c_l)\n")
+    lines.append("Errors are the weighted-least-squares ones scaled by `scale = sqrt(max(1, chi2/dof))`. "
+                 "`C_3` is the coefficient of an added `(1 - c_l) c_l^2` term: where `|C_3|/C_3_se` is well above 2 "
+                 "the quadratic form does not describe the data. `shear_trend` is the slope of the residuals against "
+                 "ln gamma_dot: where it is well beyond its error, w_l is not proportional to the shear rate alone.\n")
+    lines.append(_md_table(fits, ["role", "R_d", "R_rho", "n", "C_1", "C_1_se", "C_2", "C_2_se", "chi2_dof", "p_value",
+                                  "c_min", "c_max", "C_3", "C_3_se", "shear_trend", "shear_trend_se"]))
+    eq = []
+    for _, r in fits.iterrows():
+        ceq = -r["C_1"] / r["C_2"] if r["C_2"] != 0 else math.nan
+        eq.append({"role": r["role"], "R_d": r["R_d"], "R_rho": r["R_rho"], "c_eq": ceq if 0 < ceq < 1 else math.nan,
+                   "class": "bidirectional" if 0 < ceq < 1 else ("rising" if r["C_1"] > 0 else "sinking")})
+    lines.append("\n## Equilibrium concentration per point (-C_1/C_2 where in (0, 1))\n")
+    lines.append(_md_table(pd.DataFrame(eq), ["role", "R_d", "R_rho", "c_eq", "class"]))
+    lines.append("\n## Surfaces\n")
+    for name, s in (("C_1", s1), ("C_2", s2)):
+        lines.append(f"- {name} = sum a_ij (ln R_d)^i (ln R_rho)^j, a = {np.array2string(s.a, precision=5)}, "
+                     f"chi2 = {s.chi2:.3g} on {s.dof} dof\n")
+    lines.append("\n## Surface against points (z: difference in combined errors; bins_chi2_n: measured bins against the surface's curve)\n")
+    lines.append(_md_table(checks, ["role", "R_d", "R_rho", "C_1", "C_1_surface", "C_1_surface_se", "z_1", "C_2", "C_2_surface",
+                                    "C_2_surface_se", "z_2", "bins", "bins_chi2_n"]))
+    if not seeds.empty:
+        lines.append("\n## Seed repeat (a: grid seeds, b: other seeds)\n")
+        lines.append(_md_table(seeds, ["R_d", "R_rho", "C_1_a", "C_1_b", "z_1", "C_2_a", "C_2_b", "z_2"]))
+    if "sensitivity" in result:
+        lines.append("\n## Sensitivity of the point fits to the selection\n")
+        lines.append(_md_table(result["sensitivity"], ["selection", "R_d", "R_rho", "n", "C_1", "C_1_se", "C_2", "C_2_se", "chi2_dof"]))
+    lines.append("\n## Physics anchors (evaluated, not imposed)\n")
+    lines.append(_md_table(pd.DataFrame(result["sanity"]).fillna("-"), ["check", "value", "error", "pass"]))
+    if costs is not None and not costs.empty:
+        lines.append("\n## Cost\n")
+        lines.append(f"{len(costs)} runs, {costs['wall_time_s'].sum():.0f} s wall in total "
+                     f"({costs['wall_time_s'].sum() / 3600:.2f} h), {costs['particles'].mean():.0f} particles and "
+                     f"{costs['steps'].iloc[0]} steps per run on average; per run: median {costs['wall_time_s'].median():.0f} s, "
+                     f"max {costs['wall_time_s'].max():.0f} s. Throughput "
+                     f"{(costs['particles'] * costs['steps']).sum() / costs['wall_time_s'].sum():.3g} particle-steps per second per run.\n")
+    return "".join(lines)
+
+
+def plot_fits(result: Mapping[str, Any], path: str | Path) -> Path:
+    """One panel per point: measured bins with errors, the point fit and the surface's curve."""
+    import matplotlib
+
+    matplotlib.use("agg")
+    import matplotlib.pyplot as plt
+
+    fits, sel = result["fits"], result["selected"]
+    s1, s2 = result["surfaces"]
+    n = len(fits)
+    cols = min(4, n)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False, sharex=True)
+    c = np.linspace(0, 1, 101)
+    for ax, (_, r) in zip(axes.ravel(), fits.iterrows()):
+        g = sel[(sel["role"] == r["role"]) & (sel["R_d"] == r["R_d"]) & (sel["R_rho"] == r["R_rho"])]
+        ax.errorbar(g["c_l"], g["y_fit"], yerr=g["y_se"], fmt=".", ms=3, lw=0.6, color="0.4")
+        ax.plot(c, (1 - c) * (r["C_1"] + r["C_2"] * c), color="C3", label="point fit")
+        a1, _ = s1.predict(r["R_d"], r["R_rho"])
+        a2, _ = s2.predict(r["R_d"], r["R_rho"])
+        ax.plot(c, (1 - c) * (float(a1) + float(a2) * c), color="C0", ls="--", label="surface")
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_title(f"{r['role']} R_d={r['R_d']:g} R_rho={r['R_rho']:g}", fontsize=8)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    axes[0, 0].legend(fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("local c_l")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("w_l / (gamma_dot d_s)")
+    fig.tight_layout()
+    p = Path(path)
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
