@@ -12,14 +12,35 @@ import os
 import shlex
 import sys
 
+from granmix.core.schema import read_workflow_config
 from granmix.grids.cases import load_grid
 
 
 # The demo grid is the default. It is read only when no --configfile is given, because
 # Snakemake merges a --configfile into the workflow's configfile instead of replacing
-# it, and fields of the demo grid would leak into the other grid.
+# it, and fields of the demo grid would leak into the other grid. granmix reads it
+# first, so that an empty file is refused naming it.
 if not workflow.overwrite_configfiles:
-    configfile: os.path.join(workflow.basedir, "workflow", "config", "demo.yaml")
+    _DEMO_CONFIG = os.path.join(workflow.basedir, "workflow", "config", "demo.yaml")
+    read_workflow_config([_DEMO_CONFIG])
+
+    configfile: _DEMO_CONFIG
+
+
+# Snakemake parses config files by YAML 1.1, where `t_c: 5e-4` is a string and a
+# repeated key silently replaces the first. granmix re-reads the same files with its
+# own reader (granmix.core.schema.read_workflow_config: YAML 1.2 numbers, duplicate
+# keys refused naming both lines, a file that names no field refused naming it), adds
+# the --config KEY=VALUE pairs on top as Snakemake does, and the workflow uses that:
+# the values `granmix cases GRID.yaml` and `granmix calibrate plan` see. (A config file
+# that is empty or only comments is refused by Snakemake itself, before this file is
+# read, with a message that names no file: snakemake/snakemake#2439.)
+config.clear()
+config.update(
+    read_workflow_config(
+        workflow.configfiles, getattr(getattr(workflow, "config_settings", None), "config", None)
+    )
+)
 
 
 # The rules call the `granmix` command. Where none is on PATH, use the one installed

@@ -185,13 +185,14 @@ def write_frame(fh, timestep: int, ids: np.ndarray, types: np.ndarray, cols: dic
 
 def write_scene_json(run_dir: Path, heap_length: float, dt: float, c_feed_volume: float,
                      d_s: float = D_SMALL, d_l: float = D_LARGE, rho_s: float = RHO,
-                     rho_l: float = RHO) -> None:
+                     rho_l: float = RHO, dump_every: int = 0, steps_total: int = 0) -> None:
     w = c_feed_volume * rho_l / (c_feed_volume * rho_l + (1 - c_feed_volume) * rho_s)
     derived = {
         "types": {"1": {"species": "small", "diameter": d_s, "density": rho_s},
                   "2": {"species": "large", "diameter": d_l, "density": rho_l}},
         "wall_type": 3,
-        "dt": dt, "steps_total": 0, "dump_every": 0, "dump_interval": 0.0, "restart_every": 0,
+        "dt": dt, "steps_total": steps_total, "dump_every": dump_every, "dump_interval": dump_every * dt,
+        "restart_every": 0,
         "heap_length": heap_length,
         "bottom": {"angle_deg": 0.0, "z_at_feed": 0.0, "z_at_end": 0.0},
         "feed_mass_fraction_large": w, "feed_volume_rate": 1e-5, "feed_mass_rate": 1e-2,
@@ -216,7 +217,8 @@ class SyntheticHeap:
 def rising_heap_run(run_dir: Path, n_particles: int = 3000, n_frames: int = 16, c_feed: float = 0.3,
                     heap_length: float = 0.1, t_total: float = 4.0, t_transient: float = 1.0,
                     delta: float = 0.01, radius_column: bool = True, one_file: bool = False,
-                    gz: bool = False, mode: str = "downstream", seed: int = 0) -> SyntheticHeap:
+                    gz: bool = False, mode: str = "downstream", seed: int = 0,
+                    engine_layout: bool = False) -> SyntheticHeap:
     """A run directory imitating a rising heap, with closed-form deposit statistics.
 
     Particle ``i`` deposits at time ``t_i`` (uniform over ``[0, t_total]``).  During
@@ -229,6 +231,10 @@ def rising_heap_run(run_dir: Path, n_particles: int = 3000, n_frames: int = 16, 
     a particle flows for 0.5 s at 0.2 m/s in a layer of thickness ``delta`` above
     the deposit surface; deposited particles move at 1e-4 m/s.  Frames are written
     at ``t_k = k t_total / n_frames``, k = 1..n_frames; ``run.json`` is written last.
+    With ``engine_layout`` the run is laid out as the engine's: a frame of no particles
+    at step 0 (before the feed starts), and ``scene.json`` records the frame interval as
+    ``dump_every`` (a whole number of steps) and the last frame's step as ``steps_total``
+    and run.json ``steps``; otherwise ``dump_every`` is 0 (not recorded).
     """
     run_dir = Path(run_dir)
     (run_dir / "post").mkdir(parents=True, exist_ok=True)
@@ -258,11 +264,24 @@ def rising_heap_run(run_dir: Path, n_particles: int = 3000, n_frames: int = 16, 
     ids = np.arange(1, n_particles + 1)
     types = np.where(is_large, 2, 1)
     times = np.arange(1, n_frames + 1) * t_total / n_frames
-    write_scene_json(run_dir, L, dt, c_feed)
+    spacing = t_total / n_frames / dt
+    if engine_layout and abs(spacing - round(spacing)) > 1e-6:
+        raise ValueError(f"engine_layout needs a whole number of steps between frames, got {spacing}")
+    every = int(round(spacing)) if engine_layout else 0
+    last_step = int(round(times[-1] / dt))
+    write_scene_json(run_dir, L, dt, c_feed, dump_every=every, steps_total=last_step if every else 0)
     opener = gzip.open if gz else open
     suffix = ".liggghts.gz" if gz else ".liggghts"
     fh_all = opener(run_dir / "post" / f"dump.0{suffix}", "wt") if one_file else None
     try:
+        if engine_layout:
+            empty = {"x": np.empty(0), "y": np.empty(0), "z": np.empty(0), "vx": np.empty(0), "vz": np.empty(0),
+                     **({"radius": np.empty(0)} if radius_column else {})}
+            if one_file:
+                write_frame(fh_all, 0, ids[:0], types[:0], empty)
+            else:
+                with opener(run_dir / "post" / f"dump.0{suffix}", "wt") as fh:
+                    write_frame(fh, 0, ids[:0], types[:0], empty)
         for t in times:
             step = int(round(t / dt))
             present = t >= t_dep - 0.5
@@ -281,7 +300,8 @@ def rising_heap_run(run_dir: Path, n_particles: int = 3000, n_frames: int = 16, 
     finally:
         if fh_all is not None:
             fh_all.close()
-    (run_dir / "run.json").write_text(json.dumps({"wall_time_s": 12.5, "ranks": 1}))
+    record = {"wall_time_s": 12.5, "ranks": 1, **({"steps": last_step} if every else {})}
+    (run_dir / "run.json").write_text(json.dumps(record))
     return SyntheticHeap(run_dir=run_dir, heap_length=L, c_feed=c_feed, t_transient=t_transient,
                          times=times, deposit_time=t_dep, delta=delta,
                          xbar_steady=1 - c_feed / 2 if mode == "downstream" else 0.5)

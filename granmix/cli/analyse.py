@@ -43,6 +43,9 @@ def register(subparsers: Any) -> None:
                    help="read this dump file instead of RUN_DIR/post/dump.*; repeatable")
     p.add_argument("--allow-unfinished", action="store_true",
                    help="analyse a directory without run.json")
+    p.add_argument("--allow-missing-frames", action="store_true",
+                   help="measure the frames present when some the run must have dumped are missing or empty "
+                        "(refused by default); metrics.json lists them under frames.missing")
     p.add_argument("--serial", action="store_true", help="do not use MPI even under mpirun")
     p.set_defaults(func=run)
 
@@ -59,11 +62,16 @@ def run(args: argparse.Namespace) -> int:
         run_dir, bins=args.bins, threshold=args.threshold, threshold_factor=args.threshold_factor,
         blocks=args.blocks, t_start=args.t_start, t_end=args.t_end, kinematics=args.kinematics,
         require_finished=not args.allow_unfinished, dumps=args.dump, comm=comm,
+        allow_missing_frames=args.allow_missing_frames,
     )
     if result is None:
         return 0
     write_outputs(run_dir, result)
     m = result.metrics
+    missing = m["frames"].get("missing") or []
+    if missing:
+        print(f"{run_dir}: measured without {len(missing)} frame(s) (--allow-missing-frames): "
+              + ", ".join(f"{p['file']} ({p['problem']})" for p in missing[:5]) + (" ..." if len(missing) > 5 else ""))
     se = m["xbar_l_se"]
     se_text = f"{se:.4f}" if se is not None and math.isfinite(se) else "n/a"
     print(f"{run_dir}: xbar_l = {m['xbar_l']:.4f} +- {se_text} (offset {m['offset']:+.4f}, {m['class']}); "

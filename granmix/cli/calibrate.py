@@ -85,13 +85,12 @@ def _fit(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from granmix.core.io import write_text_atomic
+    from granmix.core.io import make_dirs, write_text_atomic
     from granmix.studies.calibration.report import plot_fits, report_text
     from granmix.studies.calibration.runs import write_table
 
     cfg, result, costs = _analyse(args)
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_dirs(args.output)
     write_text_atomic(out / "report.md", report_text(cfg, result, costs))
     write_table(result["fits"], out / "fits.csv")
     write_table(result["checks"], out / "surface-checks.csv")

@@ -253,13 +253,10 @@ def _predict(args: argparse.Namespace) -> int:
 
 
 def _write_bins_csv(path: str, centres: np.ndarray, L: float, c: np.ndarray) -> None:
-    from pathlib import Path
+    from granmix.core.io import write_text_atomic
 
-    p = Path(path)
-    tmp = p.with_name(p.name + ".in_progress")
     lines = ["x_m,x_over_L,c_l"] + [f"{x:.6g},{x / L:.6g},{v:.9g}" for x, v in zip(centres, c)]
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(p)
+    write_text_atomic(path, "\n".join(lines) + "\n")
 
 
 # ------------------------------------------------------------------------ plot

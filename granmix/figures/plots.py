@@ -26,7 +26,7 @@ import numpy as np
 
 from granmix.core.constants import MIXED_BAND
 from granmix.core.errors import ConfigError
-from granmix.core.io import write_bytes_atomic
+from granmix.core.io import make_dirs, write_bytes_atomic
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -416,7 +416,7 @@ def save_figure(ax: Axes, path: str | Path, dpi: int = 150) -> Path:
     fmt = p.suffix.lower().lstrip(".")
     if fmt not in ("png", "pdf"):
         raise ConfigError(f"{p}: figure output must end in .png or .pdf; got {p.suffix or 'no suffix'!r}")
-    p.parent.mkdir(parents=True, exist_ok=True)
+    make_dirs(p.parent)
     import io
 
     buf = io.BytesIO()

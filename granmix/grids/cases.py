@@ -36,10 +36,11 @@ from typing import Any
 
 from granmix.core.errors import ConfigError
 from granmix.core.ids import ID_EXCLUDED, canonical, case_id
-from granmix.core.schema import deep_merge, read_yaml, validate
+from granmix.core.schema import deep_merge, dotted_fields, read_yaml, suggest, validate
 from granmix.runs.rundir import read_case_record, render, write_case_record
 from granmix.scenes.heap import KEY_FIELDS
 from granmix.scenes.layering import load_scene
+from granmix.scenes.types import SCENE_TYPES
 from granmix.scenes.types import scene_type as lookup_scene_type
 
 
@@ -223,23 +224,75 @@ def load_scene_for_doc(R_rho: float) -> dict[str, Any]:
 # ----------------------------------------------------------------------------- loading
 
 
-def _resolve(kind: str, scene: str, overrides: Mapping[str, Any], where: str) -> dict[str, Any]:
+def _resolve(kind: str, scene: str, overrides: Mapping[str, Any], where: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(resolved scene, checked overrides)`` of one case (integer fields as ``int`` in both)."""
     st = lookup_scene_type(kind)
-    validate(overrides, st.schema, source=where)
+    checked = validate(overrides, st.schema, source=where)
     try:
-        return st.load(scene, overrides)
+        return st.load(scene, checked), checked
     except ConfigError as err:
         raise ConfigError(f"{where}: {err}") from err
 
 
 def _series_points(entry: Mapping[str, Any]) -> list[dict[str, Any]]:
-    points = [dict(p) for p in entry.get("points", [])]
+    points = [dict(p) for p in entry.get("points") or []]
     product = entry.get("product") or {}
     if product:
         keys = list(product)
         for combo in itertools.product(*(product[k] for k in keys)):
             points.append(dict(zip(keys, combo)))
     return points
+
+
+def _check_point_fields(data: Mapping[str, Any], where: str) -> None:
+    """Refuse an unknown dotted field in a series' points, product or snapshots, suggesting the closest.
+
+    Runs before the grid schema, whose pattern would only say that the name does not
+    match; the fields are those of the grid's scene type (its schema's dotted leaves).
+    """
+    series = data.get("series")
+    kind = data.get("scene_type", "heap")
+    if not isinstance(series, list) or not isinstance(kind, str) or kind not in SCENE_TYPES:
+        return  # the schema reports it
+    known = dotted_fields(lookup_scene_type(kind).schema)
+    for i, entry in enumerate(series):
+        if not isinstance(entry, Mapping):
+            continue
+        at = f"{where}: series[{i}] ({entry.get('name', '?')})"
+        blocks: list[tuple[str, Any]] = [("product", entry.get("product"))]
+        for key in ("points", "snapshots"):
+            items = entry.get(key)
+            if isinstance(items, list):
+                blocks += [(f"{key}[{k}]", item) for k, item in enumerate(items)]
+        for label, block in blocks:
+            for name in block if isinstance(block, Mapping) else ():
+                if name in known:
+                    continue
+                close = suggest(str(name), known)
+                hint = (f"did you mean {close!r}?" if close else
+                        f"the {kind} fields are {', '.join(f for f in known if '.' in f)}")
+                raise ConfigError(f"{at}.{label}: unknown field {name!r}; {hint}")
+
+
+def _check_ranges(data: Mapping[str, Any], where: str) -> None:
+    """The equilibrium map's axes must run from a smaller to a larger value (else the figure is mirrored)."""
+    for key, (lo, hi) in (data.get("equilibrium_map") or {}).items():
+        if not lo < hi:
+            raise ConfigError(f"{where}: equilibrium_map.{key} = [{lo!r}, {hi!r}]: must be [min, max] with min < max")
+
+
+def _check_one_feed(series: Series, kind: str, at: str) -> None:
+    """A series of a deposit-measured type (the heap) has one offset map, which shows one feed."""
+    st = lookup_scene_type(kind)
+    if st.analysis != "deposit" or series.feed() is not None:
+        return
+    field_name = st.key_fields[2]
+    feeds = sorted({float(c.get(field_name)) for c in series.cases})
+    raise ConfigError(
+        f"{at}: its cases have several feeds, {field_name} = {', '.join(f'{f:g}' for f in feeds)}; the workflow draws "
+        f"one offset map per series and an offset map shows one feed: make one series per feed "
+        f"(e.g. overrides: {{{field_name.split('.')[0]}: {{{field_name.split('.')[1]}: {feeds[0]:g}}}}})"
+    )
 
 
 #: Directory of the coefficient sets that ship with granmix.
@@ -292,20 +345,24 @@ def load_grid(source: str | Path | Mapping[str, Any], *, label: str | None = Non
     ------
     ConfigError
         On the first problem, naming the file, the field and what is allowed: an
-        unknown key, a value out of range (for the grid or for any case's scene), a
-        missing or invalid coefficient file, a snapshot matching no case, two series
-        with one name.
+        unknown key (an unknown dotted field of a point with the closest known one), a
+        value that is not finite, not an integer where one is wanted, or out of range (for
+        the grid or for any case's scene), a missing or invalid coefficient file, a
+        snapshot matching no case, two series with one name, a series that yields no
+        case, and what a later workflow rule would refuse: a heap series whose cases have
+        several feeds (its offset map shows one), an equilibrium-map axis with min >= max.
     """
     if isinstance(source, Mapping):
         data, where = copy.deepcopy(dict(source)), label or "<grid>"
     else:
         data, where = read_yaml(Path(source)), label or str(source)
-    validate(data, "grid", source=where)
+    _check_point_fields(data, where)
+    data = validate(data, "grid", source=where)
+    _check_ranges(data, where)
     kind = str(data.get("scene_type", "heap"))
     schema = lookup_scene_type(kind).schema
     scene = data.get("scene", "demo")
-    base = data.get("overrides") or {}
-    validate(base, schema, source=f"{where}: overrides")
+    base = validate(data.get("overrides") or {}, schema, source=f"{where}: overrides")
     coefficients = data.get("coefficients")
     if coefficients is not None:
         coefficients = resolve_coefficients(coefficients, where)
@@ -317,19 +374,24 @@ def load_grid(source: str | Path | Mapping[str, Any], *, label: str | None = Non
         if name in names:
             raise ConfigError(f"{at}: name {name!r} is used by an earlier series; series names must differ")
         names.add(name)
-        s_over = entry.get("overrides") or {}
-        validate(s_over, schema, source=f"{at}.overrides")
+        s_over = validate(entry.get("overrides") or {}, schema, source=f"{at}.overrides")
+        points = _series_points(entry)
+        if not points:
+            raise ConfigError(
+                f"{at}: the series yields no case (points: {entry.get('points')!r}, product: {entry.get('product')!r}); "
+                "give it at least one point or a product of non-empty lists, or remove it"
+            )
         cases: list[Case] = []
         seen: set[str] = set()
-        for k, point in enumerate(_series_points(entry)):
+        for k, point in enumerate(points):
             overrides = deep_merge(deep_merge(base, s_over), nest(point))
             text = ", ".join(f"{key} = {value!r}" for key, value in point.items())
-            resolved = _resolve(kind, scene, overrides, f"{at} case {k} ({text})")
+            resolved, checked = _resolve(kind, scene, overrides, f"{at} case {k} ({text})")
             cid = case_id(resolved)
             if cid in seen:
                 continue
             seen.add(cid)
-            cases.append(Case(id=cid, scene=resolved, params=flatten(overrides), scene_type=kind))
+            cases.append(Case(id=cid, scene=resolved, params=flatten(checked), scene_type=kind))
         snapshots = []
         for k, want in enumerate(entry.get("snapshots") or []):
             match = [c for c in cases if all(_same(c.get(key) if _has(c.scene, key) else None, v) for key, v in want.items())]
@@ -340,6 +402,7 @@ def load_grid(source: str | Path | Mapping[str, Any], *, label: str | None = Non
                 )
             snapshots.append(match[0].id)
         series.append(Series(name=name, cases=tuple(cases), snapshots=tuple(snapshots)))
+        _check_one_feed(series[-1], kind, at)
     return Grid(
         name=data["grid"],
         source=where,

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from granmix.core.classify import classify_offset
 from granmix.core.errors import ConfigError
-from granmix.core.io import write_text_atomic
+from granmix.core.io import make_dirs, write_text_atomic
 from granmix.grids.cases import KEY_FIELDS, get_field, read_case, varied_fields
 from granmix.runs.rundir import read_metrics, read_run_record
 
@@ -101,7 +101,7 @@ def write_summary(case_dirs: Sequence[str | Path], path: str | Path) -> "pd.Data
     """Write :func:`collect` as CSV, atomically; return the table."""
     table = collect(case_dirs)
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    make_dirs(out.parent)
     write_text_atomic(out, table.to_csv(index=False, float_format="%.9g"))
     return table
 

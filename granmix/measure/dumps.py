@@ -28,25 +28,32 @@ have as many fields as the header names) but their text is not checked.
 
 Every defect raises :class:`granmix.core.errors.DumpFormatError` naming the file and the
 1-based line: a truncated frame, a header whose atom count disagrees with the rows,
-a missing column, a row with the wrong number of fields or a non-numeric value.
-Frames before the defect have been returned whole; the defective frame is never
-returned.
+a missing column, a row with the wrong number of fields, a value that is not a finite
+number (``nan``, ``inf``, letters; the message names the column), or a frame whose
+step is not after the previous one in the same file.  Frames before the defect have
+been returned whole; the defective frame is never returned.
+
+:func:`check_dump_sequence` checks the sequence of a run's dump files against the
+steps the run must have dumped at (docs/analysis.md): a missing frame, an empty file
+or frames out of order is reported, naming the file, before anything is measured from
+a sequence that is not whole.
 """
 
 from __future__ import annotations
 
 import gzip
 import io
+import math
 import os
 import re
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, TYPE_CHECKING
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
-from granmix.core.errors import DumpFormatError
+from granmix.core.errors import DumpFormatError, DumpSequenceError
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -55,13 +62,18 @@ __all__ = [
     "Frame",
     "read_frames",
     "dump_files",
+    "DumpSequence",
+    "check_dump_sequence",
+    "first_timestep",
     "CHUNK_BYTES",
 ]
 
 #: Bytes read from the file at a time; the reader's working memory beyond the frame.
 CHUNK_BYTES: int = 4 * 1024 * 1024
 
-_DUMP_NAME = re.compile(r"^dump\.(\d+)\.liggghts(\.gz)?$")
+#: A number as LIGGGHTS writes one (``%g``); and the spellings of a non-finite one.
+_NUMBER = re.compile(rb"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_NON_FINITE = re.compile(rb"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
 
 PathLike = str | os.PathLike[str]
 
@@ -138,16 +150,238 @@ def dump_files(run_dir: PathLike) -> list[Path]:
     list of Path
         Sorted by the integer step in the name.
     """
-    post = Path(run_dir) / "post"
-    if not post.is_dir():
-        return []
-    found = []
-    for p in post.iterdir():
-        m = _DUMP_NAME.match(p.name)
-        if m:
-            found.append((int(m.group(1)), p.name, p))
-    found.sort()
-    return [p for _, _, p in found]
+    from granmix.runs.rundir import dump_paths
+
+    return [p for _, p in dump_paths(Path(run_dir))]
+
+
+# --------------------------------------------------------------------------- the sequence
+
+
+#: Problems :func:`check_dump_sequence` reports, as written in ``metrics.json`` ``frames.missing``.
+SEQUENCE_PROBLEMS: tuple[str, ...] = ("missing", "empty", "out of order", "no such file")
+
+
+@dataclass(frozen=True)
+class DumpSequence:
+    """What :func:`check_dump_sequence` found.
+
+    Attributes
+    ----------
+    files : tuple of Path
+        The files to read, in order: those given, less empty files (an accepted
+        in-progress one among them) and files that do not exist.
+    expected : tuple of int
+        The steps that must have a frame (empty when the dump interval is unknown).
+    problems : tuple of dict
+        One per defect, in step order: ``{"step": int or None, "file": str, "problem": str}``
+        with ``problem`` one of :data:`SEQUENCE_PROBLEMS` (``file`` is where the frame
+        should be; ``step`` None when the file's step is unknown), and ``"detail"`` when
+        the message needs more.
+    in_progress : Path or None
+        A last file that is empty because the engine is still writing it (an unfinished
+        run only); left out, not a problem.
+    basis : str
+        Where the expected steps come from, for messages.
+    """
+
+    files: tuple[Path, ...]
+    expected: tuple[int, ...]
+    problems: tuple[dict[str, Any], ...]
+    in_progress: Path | None = None
+    basis: str = ""
+
+    @property
+    def ok(self) -> bool:
+        """Whether the sequence is whole."""
+        return not self.problems
+
+    def error(self, where: str, hint: str = "") -> DumpSequenceError:
+        """The error refusing this sequence; ``where`` names the run, ``hint`` says how to accept it."""
+        shown = [_describe(p, where) for p in self.problems[:10]]
+        more = f" and {len(self.problems) - 10} more" if len(self.problems) > 10 else ""
+        basis = f" (expected: {self.basis})" if self.basis else ""
+        return DumpSequenceError(
+            f"{where}: the dump sequence is not whole: {'; '.join(shown)}{more}{basis}; "
+            f"a deposit measured without these frames would be wrong{hint}",
+            [dict(p) for p in self.problems],
+        )
+
+
+def _describe(problem: dict[str, Any], where: str) -> str:
+    step, path, what = problem["step"], problem["file"], problem["problem"]
+    try:
+        name = str(Path(path).relative_to(where))
+    except ValueError:
+        name = path
+    if "detail" in problem:
+        return f"{name}: {problem['detail']}"
+    if what == "missing":
+        return f"{name} is missing (no frame of step {step})"
+    if what == "empty":
+        return f"{name} is empty (0 bytes of frames)"
+    if what == "no such file":
+        return f"{name}: no such file"
+    return f"{name}: frames out of order"
+
+
+def _is_empty(path: Path) -> bool:
+    """Whether a dump file holds no bytes (for ``.gz``: no bytes once decompressed)."""
+    if path.stat().st_size == 0:
+        return True
+    if path.suffix != ".gz":
+        return False
+    try:
+        with gzip.open(path, "rb") as fh:
+            return fh.read(1) == b""
+    except (OSError, EOFError):
+        return False  # corrupt: the reader says where
+
+
+def first_timestep(path: PathLike) -> int | None:
+    """The step of a dump file's first frame (its first two lines), or None if they are not a frame header.
+
+    >>> import tempfile, os
+    >>> p = os.path.join(tempfile.mkdtemp(), "dump.5.liggghts")
+    >>> _ = open(p, "w").write("ITEM: TIMESTEP\\n5\\nITEM: NUMBER OF ATOMS\\n0\\n")
+    >>> first_timestep(p)
+    5
+    """
+    try:
+        with _open(Path(path)) as fh:
+            head = fh.read(256).split(b"\n")
+    except (OSError, EOFError):
+        return None
+    if len(head) < 3 or not head[0].startswith(b"ITEM: TIMESTEP"):
+        return None
+    try:
+        return int(head[1].strip())
+    except ValueError:
+        return None
+
+
+def check_dump_sequence(
+    files: Sequence[PathLike],
+    dump_every: int = 0,
+    last_step: int | None = None,
+    *,
+    first_step: int | None = None,
+    frame_steps: Iterable[int] | None = None,
+    unfinished: bool = False,
+    basis: str = "",
+) -> DumpSequence:
+    """Check a run's dump files against the steps it must have dumped at.
+
+    The engine dumps at every multiple of ``dump_every``; the sequence must hold a frame
+    at each of them from ``first_step`` (or, without it, the first frame present) up to
+    ``last_step`` (or, without it, the last frame present), every file must hold at least
+    one frame, and the files' first frames must come in increasing step order.
+
+    Parameters
+    ----------
+    files : sequence of paths
+        The dump files, in the order they are read (:func:`dump_files`).
+    dump_every : int
+        The dump interval in steps (``scene.json`` ``derived.dump_every``); 0: unknown,
+        no frame can be missed.
+    last_step : int, optional
+        The last step that must have a frame: a finished run's ``run.json`` ``steps``.
+    first_step : int, optional
+        The first step that must have a frame: 0 for a run directory's own dumps (the
+        engine dumps as its run starts).
+    frame_steps : iterable of int, optional
+        The steps of the frames read; default the first frame step of each file, exact
+        for the engine's one frame per file.
+    unfinished : bool
+        The run is still going: an empty last file is the frame the engine is writing,
+        left out and not a problem.
+    basis : str
+        Where ``dump_every`` and ``last_step`` come from, for the message.
+
+    Returns
+    -------
+    DumpSequence
+        ``files`` to read and the ``problems`` found; ``.error(where)`` refuses.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> for step in (0, 10, 30):
+    ...     _ = (d / f"dump.{step}.liggghts").write_text(f"ITEM: TIMESTEP\\n{step}\\nITEM: NUMBER OF ATOMS\\n0\\n")
+    >>> _ = (d / "dump.40.liggghts").write_text("")
+    >>> seq = check_dump_sequence(sorted(d.iterdir(), key=lambda p: int(p.name.split(".")[1])), 10, 40)
+    >>> [(p["step"], p["problem"]) for p in seq.problems]
+    [(20, 'missing'), (40, 'empty')]
+    """
+    paths = [Path(f) for f in files]
+    problems: list[dict[str, Any]] = []
+    keep: list[Path] = []
+    firsts: list[tuple[Path, int]] = []
+    in_progress = None
+    for i, path in enumerate(paths):
+        named = _named_step(path)
+        if not path.exists():
+            problems.append({"step": named, "file": str(path), "problem": "no such file"})
+        elif _is_empty(path):
+            if unfinished and i == len(paths) - 1:
+                in_progress = path
+            else:
+                problems.append({"step": named, "file": str(path), "problem": "empty"})
+        else:
+            keep.append(path)
+            step = first_timestep(path)
+            if step is not None:
+                firsts.append((path, step))
+    for (before, a), (after, b) in zip(firsts, firsts[1:]):
+        if b <= a:
+            problems.append({"step": b, "file": str(after), "problem": "out of order",
+                             "detail": f"line 2: its first frame is of step {b}, not after step {a} of "
+                                       f"{before.name} read before it (frames out of order)"})
+    steps = sorted(set(frame_steps) if frame_steps is not None else {b for _, b in firsts})
+    expected: tuple[int, ...] = ()
+    if dump_every > 0 and steps:
+        from granmix.runs.rundir import expected_dump_steps
+
+        end = max(steps[-1], last_step) if last_step is not None else steps[-1]
+        start = min(steps[0], first_step) if first_step is not None else steps[0]
+        expected = tuple(expected_dump_steps(dump_every, start, end))
+        problems += _missing(expected, set(steps), {p["step"] for p in problems}, paths, keep)
+    problems.sort(key=lambda p: (p["step"] is None, p["step"] if p["step"] is not None else 0))
+    return DumpSequence(files=tuple(keep), expected=expected, problems=tuple(problems), in_progress=in_progress,
+                        basis=basis)
+
+
+def _missing(expected: Sequence[int], have: set[int], flagged: set[int | None], paths: list[Path],
+             keep: list[Path]) -> list[dict[str, Any]]:
+    """A "missing" problem for every expected step without a frame (and not already flagged)."""
+    by_name = {_named_step(p): p for p in paths}
+    out = []
+    for step in expected:
+        if step in have or step in flagged:
+            continue
+        holder = by_name.get(step)
+        entry: dict[str, Any] = {"step": step, "file": str(_where(step, holder, keep or paths)), "problem": "missing"}
+        if holder is not None:
+            entry["detail"] = f"holds no frame of step {step}, which its name says it holds"
+        out.append(entry)
+    return out
+
+
+def _named_step(path: Path) -> int | None:
+    """The step in a dump file's name (``dump.<step>.liggghts[.gz]``), or None."""
+    from granmix.runs.rundir import DUMP_NAME
+
+    m = DUMP_NAME.match(path.name)
+    return int(m.group(1)) if m else None
+
+
+def _where(step: int, named: Path | None, neighbours: Sequence[Path]) -> Path:
+    """Where the frame of ``step`` should be: the file of that name, else beside the others."""
+    if named is not None:
+        return named
+    ref = neighbours[0]
+    return ref.with_name(f"dump.{step}.liggghts" + (".gz" if ref.suffix == ".gz" else ""))
 
 
 def read_frames(
@@ -233,6 +467,7 @@ class _Stream:
         self.pos = 0
         self.line = 0  # lines consumed so far; the next line is self.line + 1
         self.eof = False
+        self.unterminated = False  # the last line returned had no newline: the file ends mid-line
 
     def _fill(self) -> bool:
         """Append one chunk to the unread part of the buffer; False at end of file."""
@@ -270,6 +505,7 @@ class _Stream:
                     out = self.buf[self.pos:]
                     self.pos = len(self.buf)
                     self.line += 1
+                    self.unterminated = True
                     return out
                 return None
 
@@ -316,11 +552,19 @@ def _open(path: Path) -> IO[bytes]:
     return open(path, "rb")
 
 
+def _cut_short(stream: _Stream, what: str) -> DumpFormatError:
+    """The error for a header line without its newline: the file ends inside it."""
+    return DumpFormatError(f"{stream.name}: line {stream.line}: file ends mid-line where the {what} was "
+                           f"expected, without the newline that ends every line LIGGGHTS writes (truncated frame)")
+
+
 def _expect(stream: _Stream, item: str) -> bytes:
     line = stream.readline()
     if line is None:
         raise DumpFormatError(f"{stream.name}: line {stream.line + 1}: file ends where "
                               f"'ITEM: {item}' was expected (truncated frame)")
+    if stream.unterminated:
+        raise _cut_short(stream, f"'ITEM: {item}' line")
     if not line.startswith(b"ITEM: " + item.encode()):
         hint = ""
         if item == "TIMESTEP" and line[:1].isdigit():
@@ -335,6 +579,8 @@ def _value_line(stream: _Stream, what: str) -> bytes:
     if line is None:
         raise DumpFormatError(f"{stream.name}: line {stream.line + 1}: file ends where the {what} "
                               f"was expected (truncated frame)")
+    if stream.unterminated:
+        raise _cut_short(stream, what)
     return line
 
 
@@ -352,9 +598,16 @@ def _read_file(
     with _open(path) as fh:
         stream = _Stream(fh, name, chunk_bytes)
         index = first_index
+        previous: int | None = None
         try:
             while not stream.at_end():
-                yield _read_frame(stream, wanted, optional, select is None or bool(select(index)), index)
+                step, line, frame = _read_frame(stream, wanted, optional, select is None or bool(select(index)),
+                                                index)
+                if previous is not None and step <= previous:
+                    raise DumpFormatError(f"{name}: line {line + 1}: the frame of step {step} follows the frame "
+                                          f"of step {previous} in the same file (frames out of order)")
+                previous = step
+                yield frame
                 index += 1
         except (OSError, EOFError, gzip.BadGzipFile) as err:
             if isinstance(err, FileNotFoundError):
@@ -364,7 +617,8 @@ def _read_file(
 
 
 def _read_frame(stream: _Stream, wanted: tuple[str, ...] | None, optional: tuple[str, ...], parse: bool,
-                index: int) -> Frame | None:
+                index: int) -> tuple[int, int, Frame | None]:
+    """``(step, line of ITEM: TIMESTEP, frame)``; the frame is None when not ``parse``d."""
     name = stream.name
     _expect(stream, "TIMESTEP")
     start_line = stream.line
@@ -403,8 +657,8 @@ def _read_frame(stream: _Stream, wanted: tuple[str, ...] | None, optional: tuple
     use = [names.index(c) for c in out_names]
     if not parse:
         for block, k, first in stream.rows(n):
-            _check_field_count(block, k, len(names), name, first)
-        return None
+            _check_field_count(block, k, names, name, first)
+        return timestep, start_line, None
     # Fortran order: each column contiguous.
     data = np.empty((n, len(use)), dtype=np.float64, order="F")
     row = 0
@@ -412,8 +666,8 @@ def _read_frame(stream: _Stream, wanted: tuple[str, ...] | None, optional: tuple
         for j, col in enumerate(_parse_block(block, k, names, use, name, first)):
             data[row:row + k, j] = col
         row += k
-    return Frame(path=name, line=start_line, index=index, timestep=timestep, box=box,
-                 columns=tuple(out_names), data=data)
+    return timestep, start_line, Frame(path=name, line=start_line, index=index, timestep=timestep, box=box,
+                                       columns=tuple(out_names), data=data)
 
 
 def _int_line(stream: _Stream, what: str) -> int:
@@ -426,11 +680,11 @@ def _int_line(stream: _Stream, what: str) -> int:
                               f"found {text[:40].decode(errors='replace')!r}") from None
 
 
-def _check_field_count(block: bytes, k: int, ncol: int, name: str, first: int) -> None:
+def _check_field_count(block: bytes, k: int, names: tuple[str, ...], name: str, first: int) -> None:
     """Cheap structural check of a block that is not converted: the line count is
     exact by construction, and an ``ITEM:`` line inside the rows is caught here."""
     if b"ITEM:" in block:
-        _locate_defect(block, [], ncol, name, first, check_values=False)
+        _locate_defect(block, [], names, name, first, check_values=False)
 
 
 def _parse_block(block: bytes, k: int, names: tuple[str, ...], use: list[int], name: str,
@@ -439,50 +693,57 @@ def _parse_block(block: bytes, k: int, names: tuple[str, ...], use: list[int], n
 
     The fast path assumes single spaces (as LIGGGHTS writes); the last header column is
     always converted so that a short row shows up as an empty field.  Any failure falls
-    back to a whitespace-tolerant parse that checks every line.
+    back to a whitespace-tolerant parse that checks every line.  A value that is not
+    finite (``nan``, ``inf``) is a defect.
     """
     import pandas as pd
 
     ncol = len(names)
     parse = sorted(set(use) | {ncol - 1})
     pick = [parse.index(j) for j in use]
+    cols = None
     try:
         df = pd.read_csv(io.BytesIO(block), sep=" ", header=None, usecols=parse, dtype=np.float64,
                          na_filter=False, skip_blank_lines=False, engine="c")
         if df.shape == (k, len(parse)):
             # one contiguous copy per column, straight into the frame's Fortran array
-            return [df.iloc[:, i].to_numpy() for i in pick]
+            cols = [df.iloc[:, i].to_numpy() for i in pick]
     except (ValueError, pd.errors.ParserError):
         pass
-    values = _parse_block_whitespace(block, k, use, name, first, ncol)
+    if cols is not None:
+        if all(np.isfinite(c).all() for c in cols):
+            return cols
+        _locate_defect(block, use, names, name, first, check_values=True)
+    values = _parse_block_whitespace(block, k, use, name, first, names)
     return [values[:, i] for i in range(values.shape[1])]
 
 
 def _parse_block_whitespace(block: bytes, k: int, use: list[int], name: str, first: int,
-                            ncol: int) -> np.ndarray:
+                            names: tuple[str, ...]) -> np.ndarray:
     """Slower path: any whitespace between fields; every line checked for its field count."""
     import pandas as pd
 
     lines = block.split(b"\n")[:k]
     counts = [len(s.split()) for s in lines]
-    if any(c != ncol for c in counts):
-        _locate_defect(block, use, ncol, name, first, check_values=True)
+    if any(c != len(names) for c in counts):
+        _locate_defect(block, use, names, name, first, check_values=True)
     try:
         df = pd.read_csv(io.BytesIO(block), sep=r"\s+", header=None, usecols=use, dtype=np.float64,
                          na_filter=False, skip_blank_lines=False, engine="c")
         values = df.to_numpy()[:, np.argsort(np.argsort(use))]
     except (ValueError, pd.errors.ParserError):
-        _locate_defect(block, use, ncol, name, first, check_values=True)
+        _locate_defect(block, use, names, name, first, check_values=True)
         raise  # pragma: no cover  (_locate_defect always raises)
-    if values.shape[0] != k:  # pragma: no cover
-        _locate_defect(block, use, ncol, name, first, check_values=True)
+    if values.shape[0] != k or not np.isfinite(values).all():
+        _locate_defect(block, use, names, name, first, check_values=True)
     return values
 
 
-def _locate_defect(block: bytes, use: Iterable[int], ncol: int, name: str, first: int,
+def _locate_defect(block: bytes, use: Iterable[int], names: tuple[str, ...], name: str, first: int,
                    check_values: bool) -> None:
-    """Find the first bad line of a block and raise DumpFormatError naming it."""
+    """Find the first bad line of a block and raise DumpFormatError naming it (and the column)."""
     use = list(use)
+    ncol = len(names)
     nlines = block.count(b"\n")
     for i, raw in enumerate(block.split(b"\n")[:nlines]):
         raw = raw.rstrip(b"\r")
@@ -501,11 +762,14 @@ def _locate_defect(block: bytes, use: Iterable[int], ncol: int, name: str, first
                                   f"'ITEM: ATOMS' header names, found {what}")
         if check_values:
             for j in use:
-                try:
-                    float(fields[j])
-                except ValueError:
-                    raise DumpFormatError(
-                        f"{name}: line {lineno}: field {j + 1} is not a number: "
-                        f"{fields[j][:40].decode(errors='replace')!r}") from None
+                text = fields[j][:40].decode(errors="replace")
+                if _NUMBER.fullmatch(fields[j]) is None and not _NON_FINITE.fullmatch(fields[j]):
+                    raise DumpFormatError(f"{name}: line {lineno}: column {names[j]!r} (field {j + 1}) "
+                                          f"is not a number: {text!r}")
+                value = float(fields[j])
+                if not math.isfinite(value):
+                    raise DumpFormatError(f"{name}: line {lineno}: column {names[j]!r} (field {j + 1}) "
+                                          f"is not a finite number: {text!r}")
     last = first + block.count(b"\n") - 1
-    raise DumpFormatError(f"{name}: lines {first}-{last}: atom rows could not be parsed")
+    raise DumpFormatError(f"{name}: lines {first}-{last}: atom rows could not be parsed as numbers "
+                          f"in the columns {[names[j] for j in use]}")

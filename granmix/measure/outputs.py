@@ -1,8 +1,11 @@
 """The files a measurement leaves in its run directory.
 
 :func:`write_outputs` writes ``profile.csv`` (and ``kinematics.csv`` when the layer
-was measured) and then ``metrics.json``, all atomically; ``metrics.json`` comes last
-because its presence says the analysis finished.
+was measured) and then ``metrics.json``, all atomically and as one group
+(:func:`granmix.core.io.write_files_atomic`): every file is replaced only once all
+are written, and ``metrics.json`` comes last because its presence says the analysis
+finished. A file system that refuses (read-only, full) leaves the old files as they
+were (:class:`~granmix.core.errors.StorageError`).
 """
 
 from __future__ import annotations
@@ -10,20 +13,16 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from granmix.core.io import write_text_atomic
-from granmix.runs.rundir import write_metrics
+from granmix.core.io import write_files_atomic
+from granmix.runs.rundir import METRICS_JSON, metrics_text
 
 
 def write_outputs(run_dir: str | Path, result: Any) -> list[Path]:
     """Write the outputs of a :class:`granmix.measure.deposit.RunAnalysis`; return the paths."""
     out = Path(run_dir)
-    written = []
-    prof = result.profile.to_pandas().to_csv(index=False, float_format="%.9g")
-    write_text_atomic(out / "profile.csv", prof)
-    written.append(out / "profile.csv")
+    files = [(out / "profile.csv", result.profile.to_pandas().to_csv(index=False, float_format="%.9g"))]
     if result.kinematics is not None:
-        kin = result.kinematics.to_pandas().to_csv(index=False, float_format="%.9g")
-        write_text_atomic(out / "kinematics.csv", kin)
-        written.append(out / "kinematics.csv")
-    written.append(write_metrics(out, result.metrics))
-    return written
+        files.append((out / "kinematics.csv", result.kinematics.to_pandas().to_csv(index=False, float_format="%.9g")))
+    files.append((out / METRICS_JSON, metrics_text(result.metrics)))
+    write_files_atomic([(path, text.encode()) for path, text in files])
+    return [path for path, _ in files]

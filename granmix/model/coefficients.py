@@ -391,7 +391,7 @@ def load_coefficients(path: str | Path) -> CoefficientSet:
     ConfigError
         If the file is missing, is not YAML, or breaks the format.
     """
-    import yaml
+    from granmix.core.yamlio import load_yaml_text
 
     p = shipped_or_path(path)
     try:
@@ -399,10 +399,7 @@ def load_coefficients(path: str | Path) -> CoefficientSet:
     except OSError as err:
         shipped = ", ".join(sorted(q.stem for q in SHIPPED_DIR.glob("*.yaml"))) or "none"
         raise ConfigError(f"{p}: cannot read coefficient file ({err.strerror}); shipped sets: {shipped}") from err
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{p}: not valid YAML ({err})") from err
+    data = load_yaml_text(text, source=str(p))  # YAML 1.2 numbers, duplicate keys refused
     if not isinstance(data, dict):
         raise ConfigError(f"{p}: a coefficient file must be a mapping at top level; got {type(data).__name__}")
     return CoefficientSet.from_dict(data, origin=str(p))
@@ -434,13 +431,15 @@ def schema_path() -> Path:
 
 def _validate_schema(data: Mapping[str, Any], origin: str) -> None:
     import jsonschema
-    import yaml
 
-    from granmix.core.schema import load_schema
+    from granmix.core.schema import check_finite, load_schema
 
     schema = load_schema("coefficients")
     validator = jsonschema.Draft202012Validator(schema)
-    errors = sorted(validator.iter_errors(_plain(data)), key=lambda e: (len(e.path), list(map(str, e.path))))
+    plain = _plain(data)
+    # NaN passes every range check of the schema; +inf is an open upper bound of the validity ranges only
+    check_finite(plain, source=origin, unbounded=("validity.R_d[1]", "validity.R_rho[1]", "validity.mass_ratio"))
+    errors = sorted(validator.iter_errors(plain), key=lambda e: (len(e.path), list(map(str, e.path))))
     if errors:
         err = errors[0]
         where = ".".join(str(p) for p in err.absolute_path) or "(top level)"

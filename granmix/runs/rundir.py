@@ -17,17 +17,35 @@ metrics.json   the deposit (or layer) measurement      :func:`write_metrics`
 ============== ======================================= ==============================
 
 Every write is atomic (:mod:`granmix.core.io`), every reader names the file and says
-what would have written it.
+what would have written it. A file system that refuses a write (read-only, full,
+permission denied) raises :class:`~granmix.core.errors.StorageError`; a render that fails
+so removes the directory it created, so nothing half-written looks rendered.
+
+The engine's dumps are ``post/dump.<step>.liggghts`` (``.gz`` once compressed), one
+frame each, at every multiple of ``derived["dump_every"]`` from step 0
+(:func:`dump_paths`, :func:`expected_dump_steps`); :func:`check_engine_outputs` is what
+the runner checks before it calls a run finished.
 """
 
 from __future__ import annotations
 
+import re
+import shutil
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from granmix.core.errors import ConfigError
-from granmix.core.io import read_json, write_json_atomic, write_text_atomic
+from granmix.core.errors import ConfigError, StorageError
+from granmix.core.io import (
+    free_bytes,
+    json_ready,
+    make_dirs,
+    read_json,
+    restate_left,
+    storage_guard,
+    write_json_atomic,
+    write_text_atomic,
+)
 
 SCENE_JSON = "scene.json"
 SCENE_YAML = "scene.yaml"
@@ -38,6 +56,14 @@ METRICS_JSON = "metrics.json"
 INPUT = "in.liggghts"
 #: Subdirectories every run directory has: dumps and restart files.
 SUBDIRS: tuple[str, ...] = ("post", "restart")
+#: Name of a dump file: ``dump.<step>.liggghts`` or ``dump.<step>.liggghts.gz``.
+DUMP_NAME = re.compile(r"^dump\.(\d+)\.liggghts(\.gz)?$")
+#: Name of a restart file: periodic (``restart.<step>.bin``) or a segment's (``segment.<step>.bin``).
+RESTART_NAME = re.compile(r"^(restart|segment)\.(\d+)\.bin$")
+#: Suffix given to a restart file :func:`check_engine_outputs` cannot trust.
+INCOMPLETE = ".incomplete"
+#: How a storage error of a run begins its "Left on disk" part.
+_NOT_FINISHED = "the run directory without run.json, so the run does not look finished"
 
 
 def _scene_yaml(scene: Mapping[str, Any]) -> str:
@@ -85,18 +111,39 @@ def write_run_directory(
         raise ConfigError(
             f"{out}: the directory already holds a different scene (scene.yaml); choose another directory or remove it"
         )
-    out.mkdir(parents=True, exist_ok=True)
-    for rel, text in (files or {}).items():
-        target = out / rel
-        target.parent.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(target, text)
-    for sub in SUBDIRS:
-        (out / sub).mkdir(exist_ok=True)
-    write_text_atomic(out / INPUT, render_input(scene, derived))
+    text = render_input(scene, derived)
     doc = {"scene": dict(scene), "derived": dict(derived), "scene_type": scene_type, **dict(notes or {})}
-    write_json_atomic(out / SCENE_JSON, doc)
-    write_text_atomic(out / SCENE_YAML, scene_yaml)
+    created = not out.exists()
+    try:
+        make_dirs(out)
+        for rel, content in (files or {}).items():
+            make_dirs((out / rel).parent)
+            write_text_atomic(out / rel, content)
+        for sub in SUBDIRS:
+            make_dirs(out / sub)
+        write_text_atomic(out / INPUT, text)
+        write_text_atomic(out / SCENE_YAML, scene_yaml)
+        write_json_atomic(out / SCENE_JSON, doc)  # last: it marks the directory as rendered
+    except StorageError as err:
+        raise _render_failed(err, out, created) from err
     return out
+
+
+def _render_failed(err: StorageError, out: Path, created: bool) -> StorageError:
+    """The render's StorageError, saying what is left: a directory the render created is removed."""
+    made = created and out.exists()
+    if made:
+        shutil.rmtree(out, ignore_errors=True)
+    if created and out.exists():
+        left = f"an incomplete run directory {out} without scene.json; remove it and render again"
+    elif made:
+        left = f"nothing, the run directory {out} is removed"
+    elif created:
+        left = f"nothing, the run directory {out} was not created"
+    else:
+        left = (f"{out} as it was before, apart from files of this render written in full before the failure; "
+                f"scene.json, written last, is not replaced")
+    return restate_left(err, left)
 
 
 def render(
@@ -171,6 +218,187 @@ def write_resume_input(rundir: str | Path, text: str, name: str = "in.resume.lig
     return path
 
 
+# ----------------------------------------------------------------------------- the engine's outputs
+
+
+def dump_paths(rundir: str | Path) -> list[tuple[int, Path]]:
+    """``(step, path)`` of every ``post/dump.<step>.liggghts[.gz]``, by step (then name)."""
+    post = Path(rundir) / "post"
+    if not post.is_dir():
+        return []
+    found = [(int(m.group(1)), p.name, p) for p in post.iterdir() if (m := DUMP_NAME.match(p.name))]
+    return [(step, p) for step, _, p in sorted(found)]
+
+
+def dump_schedule(rundir: str | Path) -> tuple[int, int]:
+    """``(dump_every, steps_total)`` of the run's scene (``scene.json`` derived; 0 where not recorded)."""
+    derived = read_scene_doc(rundir)["derived"]
+
+    def whole(key: str) -> int:
+        value = derived.get(key)
+        return int(value) if isinstance(value, (int, float)) and value > 0 else 0
+
+    return whole("dump_every"), whole("steps_total")
+
+
+def expected_dump_steps(dump_every: int, first: int, last: int) -> range:
+    """The steps the engine dumps at from ``first`` to ``last``: every multiple of ``dump_every``.
+
+    >>> list(expected_dump_steps(4000, 0, 24000))
+    [0, 4000, 8000, 12000, 16000, 20000, 24000]
+    >>> list(expected_dump_steps(2500, 2500, 9000))
+    [2500, 5000, 7500]
+    """
+    if dump_every <= 0:
+        raise ValueError(f"dump_every must be > 0, got {dump_every}")
+    start = -(-first // dump_every) * dump_every
+    return range(start, last + 1, dump_every)
+
+
+def _dump_fault(path: Path) -> str | None:
+    """Why a dump file the engine wrote is incomplete: ``"empty"``, ``"cut short"``, or None."""
+    size = path.stat().st_size
+    if size == 0:
+        return "empty"
+    if path.suffix == ".liggghts":
+        with path.open("rb") as fh:
+            fh.seek(size - 1)
+            if fh.read(1) != b"\n":
+                return "cut short"
+    return None
+
+
+def engine_output_faults(rundir: str | Path, last_step: int) -> list[tuple[int, str, str]]:
+    """``(step, file, fault)`` of every dump and restart file the engine left incomplete.
+
+    A dump is due at every multiple of ``dump_every`` up to ``last_step`` (from step 0);
+    one that is absent, empty or does not end in a newline is a fault, and so is an
+    empty restart file. A short restart file cannot be recognised by itself: see
+    :func:`check_engine_outputs`.
+    """
+    out = Path(rundir)
+    every, _ = dump_schedule(out)
+    faults: list[tuple[int, str, str]] = []
+    present = {step: path for step, path in dump_paths(out)}
+    with storage_guard("read the outputs in", out, "nothing was changed"):
+        if every > 0:
+            for step in expected_dump_steps(every, 0, last_step):
+                path = present.get(step)
+                fault = "missing" if path is None else _dump_fault(path)
+                if fault is not None:
+                    name = path.name if path is not None else f"dump.{step}.liggghts"
+                    faults.append((step, f"post/{name}", fault))
+        for path in sorted((out / "restart").glob("*.bin")):
+            match = RESTART_NAME.match(path.name)
+            if match and path.stat().st_size == 0:
+                faults.append((int(match.group(2)), f"restart/{path.name}", "empty"))
+    return sorted(faults)
+
+
+def check_engine_outputs(rundir: str | Path, last_step: int) -> None:
+    """Raise :class:`StorageError` if the engine left an incomplete dump or restart file.
+
+    For the runner, after an engine segment and before ``segments.json`` and ``run.json``
+    are written: LIGGGHTS ignores a full disk, exits normally and leaves empty dumps and
+    short restart files behind. Restart files written from the last complete dump before
+    the first fault on cannot be trusted (a short one looks like any other); they are
+    renamed ``*.bin.incomplete`` so that a resume starts from a trusted one, and the
+    message says which.
+
+    Parameters
+    ----------
+    rundir : str or Path
+        The run directory.
+    last_step : int
+        The step the engine reached (the last thermo line).
+    """
+    out = Path(rundir)
+    faults = engine_output_faults(out, last_step)
+    if not faults:
+        return
+    listed = ", ".join(f"{name} ({fault})" for _, name, fault in faults[:8])
+    more = f" and {len(faults) - 8} more" if len(faults) > 8 else ""
+    free = free_bytes(out)
+    space = f"; {free} bytes are free on its file system" if free is not None else ""
+    left = _left_by_engine(out, faults, listed=False)
+    raise StorageError(
+        f"{out}: LIGGGHTS ended without an error but left incomplete output: {listed}{more}{space} "
+        f"(a full disk, or a write the file system refused). Left on disk: {left}.",
+        path=str(out / faults[0][1]), errno=None, left=left,
+    )
+
+
+def run_storage_error(rundir: str | Path, err: OSError, last_step: int) -> StorageError:
+    """The :class:`StorageError` of a run the file system stopped (for the runner).
+
+    ``err`` is what a write of the runner raised (the LIGGGHTS log, ``segments.json``);
+    the paragraph names its path and says what the engine left: on a full disk, the
+    incomplete outputs, with the restart files it cannot trust set aside as in
+    :func:`check_engine_outputs`; always, that ``run.json`` is not written.
+
+    Parameters
+    ----------
+    rundir : str or Path
+        The run directory.
+    err : OSError
+        The refused write (a :class:`StorageError` or a plain :class:`OSError`).
+    last_step : int
+        The step the engine reached (the last thermo line read).
+    """
+    import errno as codes
+
+    from granmix.core.io import storage_error
+
+    out = Path(rundir)
+    if isinstance(err, StorageError) and err.left.startswith(_NOT_FINISHED):
+        return err  # already says what the run left (check_engine_outputs, or this function)
+    if err.filename:
+        base = storage_error(err, err.filename, "write", "")
+    else:  # a write to an open file: the log or a record
+        base = storage_error(err, out, "write the LIGGGHTS log or a record in", "")
+    if base.errno in (codes.EROFS, codes.EACCES, codes.EPERM):
+        left = f"{_NOT_FINISHED}, as it was before (nothing of this run could be written)"
+    else:
+        try:
+            last = max([last_step] + [step for step, _ in dump_paths(out)])
+            faults = engine_output_faults(out, last)
+        except StorageError:
+            faults = []
+        left = _left_by_engine(out, faults)
+    return restate_left(base, left)
+
+
+def _left_by_engine(out: Path, faults: list[tuple[int, str, str]], listed: bool = True) -> str:
+    """What an engine stopped by the file system left: no run.json, untrusted restart files set aside."""
+    first = faults[0][0] if faults else None
+    complete = [step for step, p in dump_paths(out) if (first is None or step < first) and _safe_fault(p) is None]
+    below = max(complete) if complete else -1
+    moved, stuck = [], []
+    for path in sorted((out / "restart").glob("*.bin")) if (out / "restart").is_dir() else []:
+        match = RESTART_NAME.match(path.name)
+        if match and int(match.group(2)) >= below:
+            try:
+                path.rename(path.with_name(path.name + INCOMPLETE))
+                moved.append(f"restart/{path.name}")
+            except OSError:
+                stuck.append(f"restart/{path.name}")
+    text = _NOT_FINISHED
+    if faults and listed:
+        text += "; incomplete: " + ", ".join(f"{name} ({fault})" for _, name, fault in faults[:8])
+    if moved:
+        text += f"; the restart files it cannot trust are renamed *{INCOMPLETE}: {', '.join(moved)}"
+    if stuck:
+        text += f"; restart files it cannot trust but could not rename (remove them): {', '.join(stuck)}"
+    return text + f"; free space and run `granmix run {out}` again to resume from the newest trusted restart file"
+
+
+def _safe_fault(path: Path) -> str | None:
+    try:
+        return _dump_fault(path)
+    except OSError:
+        return "unreadable"
+
+
 # ----------------------------------------------------------------------------- case.json
 
 
@@ -231,10 +459,17 @@ def read_segments(rundir: str | Path) -> list[dict[str, Any]]:
 # ----------------------------------------------------------------------------- metrics.json
 
 
+def metrics_text(metrics: Mapping[str, Any]) -> str:
+    """The text of ``metrics.json`` (numpy values made plain, NaN as null), for a group write."""
+    import json
+
+    return json.dumps(json_ready(dict(metrics)), indent=2) + "\n"
+
+
 def write_metrics(rundir: str | Path, metrics: Mapping[str, Any]) -> Path:
     """Write ``metrics.json`` (numpy values made plain, NaN as null); return its path."""
     path = Path(rundir) / METRICS_JSON
-    write_json_atomic(path, dict(metrics), indent=2, clean=True)
+    write_text_atomic(path, metrics_text(metrics))
     return path
 
 

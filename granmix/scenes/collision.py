@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from granmix.core.errors import ConfigError, SimulationError
+from granmix.core.io import make_dirs, write_text_atomic
 
 
 @dataclass(frozen=True)
@@ -182,11 +183,10 @@ def plate_stl_text(half: float) -> str:
 def _run_engine(text: str, setup: CollisionSetup, liggghts: str, workdir: str | Path | None) -> str:
     """Run the collision input in ``workdir`` (a temporary directory by default); return the engine's output."""
     with tempfile.TemporaryDirectory(prefix="granmix-collision-") as tmp:
-        where = Path(workdir) if workdir is not None else Path(tmp)
-        where.mkdir(parents=True, exist_ok=True)
-        (where / "in.collision").write_text(text)
+        where = make_dirs(Path(workdir) if workdir is not None else Path(tmp))
+        write_text_atomic(where / "in.collision", text)
         if setup.wall == "mesh":
-            (where / "plate.stl").write_text(plate_stl_text(setup.plate_half))
+            write_text_atomic(where / "plate.stl", plate_stl_text(setup.plate_half))
         proc = subprocess.run(
             [liggghts, "-in", "in.collision", "-log", "none", "-echo", "none"],
             cwd=where, capture_output=True, text=True, check=False,

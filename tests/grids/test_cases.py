@@ -91,12 +91,18 @@ def test_growing_a_grid_keeps_the_old_ids() -> None:
 
 
 def test_overrides_layer_grid_then_series_then_point() -> None:
-    g = load_grid(grid(overrides={"run": {"duration": 0.5}, "feed": {"c_l": 0.2}},
-                       series=[{"name": "s", "overrides": {"feed": {"c_l": 0.3}},
-                                "points": [{"species.R_rho": 2}, {"species.R_rho": 2, "feed.c_l": 0.4}]}]))
+    # A series has one feed (its offset map shows one, tests/grids/test_grid_refusals.py), so a
+    # point's feed.c_l overrides the series' in a series of its own.
+    g = load_grid(grid(overrides={"run": {"duration": 0.5}, "feed": {"c_l": 0.2}, "contacts": {"friction": 0.4}},
+                       series=[{"name": "s", "overrides": {"feed": {"c_l": 0.3}, "contacts": {"friction": 0.3}},
+                                "points": [{"species.R_rho": 2}, {"species.R_rho": 2, "contacts.friction": 0.6}]},
+                               {"name": "t", "overrides": {"feed": {"c_l": 0.3}},
+                                "points": [{"species.R_rho": 2, "feed.c_l": 0.4}]}]))
     a, b = g.series[0].cases
-    assert a.get("run.duration") == 0.5 and a.get("feed.c_l") == 0.3 and b.get("feed.c_l") == 0.4
-    assert g.series[0].feed() is None
+    (c,) = g.series[1].cases
+    assert a.get("run.duration") == 0.5 and a.get("feed.c_l") == 0.3 and c.get("feed.c_l") == 0.4
+    assert a.get("contacts.friction") == 0.3 and b.get("contacts.friction") == 0.6
+    assert g.series[0].feed() == 0.3 and g.series[1].feed() == 0.4
 
 
 # ----------------------------------------------------------------------------- refusal
@@ -107,11 +113,12 @@ BAD = [
     (grid(ranks=0), ["ranks = 0", ">= 1"]),
     (grid(mpi=""), ["mpi"]),
     (grid(series=[]), ["series"]),
-    (grid(series=[{"name": "s"}]), ["series.0"]),
-    (grid(series=[{"name": "s", "product": {"species.R_rho": [1]}, "colour": 1}]), ["unknown key(s) 'colour' at series.0"]),
+    (grid(series=[{"name": "s"}]), ["series[0] (s)", "yields no case"]),
+    (grid(series=[{"name": "s", "product": {"species.R_rho": [1]}, "colour": 1}]), ["unknown key(s) 'colour' at series[0]"]),
     (grid(series=[{"name": "s", "product": {"species.R_rh": [1]}}]),
-     ["series[0] (s) case 0 (species.R_rh = 1)", "unknown key(s) 'R_rh' at species"]),
-    (grid(series=[{"name": "s", "product": {"spices.R_rho": [1]}}]), ["series.0.product", "spices.R_rho"]),
+     ["series[0] (s).product", "unknown field 'species.R_rh'; did you mean 'species.R_rho'?"]),
+    (grid(series=[{"name": "s", "product": {"spices.R_rho": [1]}}]),
+     ["series[0] (s).product", "unknown field 'spices.R_rho'; did you mean 'species.R_rho'?"]),
     (grid(series=[{"name": "s", "points": [{"species.R_rho": 1}, {"species.R_d": 0.8}]}]),
      ["series[0] (s) case 1 (species.R_d = 0.8)", "species.R_d = 0.8: must be >= 1"]),
     (grid(series=[{"name": "s", "product": {"species.R_rho": [1, -2]}}]), ["species.R_rho = -2", "must be >= 0.1"]),

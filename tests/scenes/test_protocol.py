@@ -67,6 +67,6 @@ def test_a_chute_grid_loads_and_writes_its_cases(tmp_path: Path) -> None:
 
 
 def test_a_chute_grid_refuses_heap_fields() -> None:
-    with pytest.raises(ConfigError, match=r"unknown key\(s\) 'feed'"):
+    with pytest.raises(ConfigError, match=r"unknown field 'feed.c_l'; the chute fields are .*mixture.c_l"):
         load_grid({"grid": "c", "scene_type": "chute", "scene": "x.yaml",
                    "series": [{"name": "s", "points": [{"feed.c_l": 0.1}]}]})

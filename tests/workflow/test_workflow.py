@@ -98,7 +98,11 @@ BAD = [
     ({"ranks": 0}, "ranks = 0: must be >= 1"),
     ({"coefficients": "missing/coefficients.yaml"}, "coefficients = 'missing/coefficients.yaml': no such file"),
     ({"series": [{"name": "s", "points": [{"species.R_rho": 50}]}]}, "species.R_rho = 50: must be <="),
-    ({"series": [{"name": "s", "points": [{"species.R_density": 2}]}]}, "unknown key(s) 'R_density' at species"),
+    ({"series": [{"name": "s", "points": [{"species.R_density": 2}]}]},
+     "unknown field 'species.R_density'; did you mean 'species.R_rho'?"),
+    ({"series": [{"name": "s", "points": []}]}, "series[0] (s): the series yields no case"),
+    ({"series": [{"name": "s", "product": {"feed.c_l": [0.1, 0.3]}}]}, "several feeds, feed.c_l = 0.1, 0.3"),
+    ({"overrides": {"run": {"seed": float("nan")}}}, "overrides.run.seed = nan: must be a finite number"),
 ]
 
 
@@ -114,6 +118,40 @@ def test_bad_grid_fails_before_any_job(tmp_path: Path, change: dict, message: st
     assert proc.returncode != 0
     assert str(bad) in proc.stdout and message in proc.stdout, proc.stdout
     assert not (work / "results").exists()
+
+
+@pytest.mark.parametrize("text", ["{}\n", "# a grid, one day\n{}\n"])
+def test_a_config_file_naming_no_field_is_refused_naming_it(tmp_path: Path, text: str) -> None:
+    # (An empty or comment-only file Snakemake refuses itself, before the Snakefile is
+    # read, naming no file: snakemake/snakemake#2439.)
+    empty = tmp_path / "empty.yaml"
+    empty.write_text(text)
+    work = tmp_path / "work"
+    work.mkdir()
+    proc = snakemake(work, "-n", config=empty)
+    assert proc.returncode != 0
+    assert f"{empty}: the config file names no field; it must hold a parameter grid (`grid:` and `series:`" in proc.stdout, \
+        proc.stdout
+    assert "`study:`" in proc.stdout and "`fit:`" in proc.stdout
+    assert not (work / "results").exists()
+
+
+def test_the_workflow_reads_configs_as_granmix_does(tmp_path: Path) -> None:
+    text = TEST_GRID.read_text().replace("series:\n", "overrides: {contacts: {t_c: 4e-4}}\nseries:\n", 1)
+    spelled = tmp_path / "spelled.yaml"
+    spelled.write_text(text)
+    work = tmp_path / "work"
+    work.mkdir()
+    proc = snakemake(work, "-n", config=spelled)
+    assert proc.returncode == 0, proc.stdout  # Snakemake's YAML 1.1 reads '4e-4', a string
+    assert job_counts(proc.stdout)["simulate"] == 3
+    twice = tmp_path / "twice.yaml"
+    twice.write_text(TEST_GRID.read_text() + "ranks: 1\n")
+    proc = snakemake(work, "-n", config=twice)
+    assert proc.returncode != 0
+    line = len(TEST_GRID.read_text().splitlines()) + 1
+    first = next(i for i, t in enumerate(TEST_GRID.read_text().splitlines(), 1) if t.startswith("ranks:"))
+    assert f"{twice}: line {line}: duplicate key 'ranks' (first at line {first})" in proc.stdout, proc.stdout
 
 
 def _resumable_before_half(case_dir: Path) -> bool:

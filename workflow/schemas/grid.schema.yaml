@@ -92,15 +92,14 @@ properties:
     description: >
       Series of cases; each series has one offset map and one profile figure. The cases
       of a series are the points of `points` and the Cartesian product of `product`;
-      a case listed twice is run once.
+      a case listed twice is run once. A series must yield at least one case, and (for
+      the heap) its cases must share one feed c_l, the one its offset map shows; both
+      are checked by granmix.grids.cases when the grid loads.
     minItems: 1
     items:
       type: object
       additionalProperties: false
       required: [name]
-      anyOf:
-        - required: [product]
-        - required: [points]
       properties:
         name:
           type: string

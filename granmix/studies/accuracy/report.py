@@ -119,6 +119,8 @@ def _figures(table: "pd.DataFrame", study: Study, out: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from granmix.figures.plots import save_figure
+
     figures = []
     for axis in AXES:
         if not ((table["axis"] == axis) & table["offset"].notna()).any():
@@ -128,7 +130,7 @@ def _figures(table: "pd.DataFrame", study: Study, out: Path) -> list[str]:
         fig.tight_layout()
         for ext in ("png", "pdf"):
             path = out / f"accuracy-{axis}.{ext}"
-            fig.savefig(path, dpi=150)
+            save_figure(top, path, dpi=150)
             figures.append(str(path))
         plt.close(fig)
     return figures
@@ -156,17 +158,16 @@ def report(study: Study, *, root: str | Path = "results", outdir: str | Path | N
     ``accuracy.md`` (the printed table) and ``defaults.json`` (chosen settings and the
     scaling bias).
     """
-    from granmix.core.io import write_json_atomic, write_text_atomic
+    from granmix.core.io import make_dirs, write_json_atomic, write_text_atomic
 
-    out = Path(outdir) if outdir is not None else Path(root) / study.name
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_dirs(Path(outdir) if outdir is not None else Path(root) / study.name)
     records = read_records(study, root)
     table = collect(study, records)
     if table.empty:
         raise AnalysisError(f"{study.source}: no run of study {study.name} has been measured yet "
                             f"(no {RECORD} under {Path(root) / study.name / 'runs'})")
     cols = [c for c in TABLE_COLUMNS if c in table.columns]
-    table[cols].to_csv(out / "accuracy.csv", index=False, float_format="%.6g")
+    write_text_atomic(out / "accuracy.csv", table[cols].to_csv(index=False, float_format="%.6g"))
     figures = _figures(table, study, out)
     summary = {"study": study.name, "band": study.band, "sigmas": study.sigmas,
                "defaults": choose_defaults(table, study), "scaling_bias": scaling_bias(table, study),

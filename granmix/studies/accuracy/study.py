@@ -206,8 +206,7 @@ def _read(source: str | Path | Mapping[str, Any], label: str | None) -> tuple[di
         data, where = dict(source), label or "<study>"
     else:
         data, where = read_yaml(Path(source)), label or str(source)
-    validate(data, "accuracy", source=where)
-    return data, where
+    return validate(data, "accuracy", source=where), where
 
 
 @dataclass(frozen=True)

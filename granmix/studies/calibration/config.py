@@ -77,7 +77,7 @@ def load_calibration(source: str | Path | Mapping[str, Any]) -> dict[str, Any]:
         label, data = "<dict>", dict(source)
     else:
         label, data = str(source), read_yaml(Path(source))
-    validate(data, "calibration", source=label)
+    data = validate(data, "calibration", source=label)
     cfg = deep_merge(schema_defaults(load_schema("calibration")), data)
     cfg.setdefault("scene", {})
     for section, key in (("species", "R_d"), ("species", "R_rho"), ("mixture", "c_l"), ("run", "seed")):

@@ -117,7 +117,8 @@ def plot_fits(result: Mapping[str, Any], path: str | Path) -> Path:
     for ax in axes[:, 0]:
         ax.set_ylabel("w_l / (gamma_dot d_s)")
     fig.tight_layout()
-    p = Path(path)
-    fig.savefig(p, dpi=110)
+    from granmix.figures.plots import save_figure
+
+    p = save_figure(axes[0, 0], path, dpi=110)
     plt.close(fig)
     return p

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from granmix.core.io import write_text_atomic
+from granmix.core.io import make_dirs, write_text_atomic
 from granmix.studies.stability.cases import THRESHOLDS, Thresholds
 from granmix.studies.stability.collision import collision_markdown
 
@@ -190,8 +190,7 @@ def write_tables(
     """
     import pandas as pd
 
-    out = Path(outdir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_dirs(outdir)
     csv_path, md_path = out / "battery.csv", out / "battery.md"
     write_text_atomic(csv_path, table.to_csv(index=False, float_format="%.6g"))
     table = read_table(csv_path)
