@@ -5,12 +5,15 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-import yaml
-
 
 def _parse_set(items: list[str]) -> dict[str, Any]:
-    """Turn ``["species.R_d=2", ...]`` into a nested override mapping."""
+    """Turn ``["species.R_d=2", ...]`` into a nested override mapping.
+
+    Values are read as the scene files are (:func:`granmix.core.schema.parse_value`):
+    ``contacts.t_c=5e-4`` is a number.
+    """
     from granmix.core.errors import ConfigError
+    from granmix.core.schema import parse_value
 
     out: dict[str, Any] = {}
     for item in items:
@@ -21,7 +24,7 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
         parts = key.split(".")
         for part in parts[:-1]:
             node = node.setdefault(part, {})
-        node[parts[-1]] = yaml.safe_load(raw)
+        node[parts[-1]] = parse_value(raw, source=f"--set {item}")
     return out
 
 
@@ -34,10 +37,15 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from granmix.measure.control import controller_for
     from granmix.runs.runner import run
 
-    result = run(args.rundir, ranks=args.ranks, mpi=args.mpi, progress=not args.no_progress)
+    result = run(args.rundir, ranks=args.ranks, mpi=args.mpi, progress=not args.no_progress,
+                 controller=controller_for(args.rundir))
     print(f"{args.rundir}: finished {result['steps']} steps in {result['wall_time_s']:.1f} s on {result['ranks']} rank(s)")
+    for entry in result.get("control", [])[-1:]:
+        print(f"  last retirement at step {entry['step']}: {entry.get('retired', 0)} retired, "
+              f"{entry.get('held', 0)} held, {entry.get('in_simulation', 0)} in the simulation")
     return 0
 
 

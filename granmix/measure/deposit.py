@@ -44,7 +44,8 @@ from typing import Any
 from granmix.core.constants import GRAVITY
 from granmix.core.errors import AnalysisError
 from granmix.measure.centroid import Profile
-from granmix.measure.dumps import dump_files
+from granmix.measure.dumps import DumpSequence, check_dump_sequence, dump_files
+from granmix.measure.retired import read_retired
 from granmix.measure.heap_input import FramePlan, load_scene, track_frames
 from granmix.measure.heap_metrics import Request, finish
 from granmix.measure.kinematics import Kinematics
@@ -90,6 +91,7 @@ def analyse_run(
     require_finished: bool = True,
     dumps: Sequence[str | os.PathLike[str]] | None = None,
     comm: Communicator | None = None,
+    allow_missing_frames: bool = False,
 ) -> RunAnalysis | None:
     """Measure a heap run's deposit: profile, ``xbar_l`` with uncertainty, ``delta``.
 
@@ -121,19 +123,31 @@ def analyse_run(
         Dump files to read instead of ``RUN_DIR/post/dump.*.liggghts[.gz]``.
     comm : Communicator, optional
         Share frames among MPI ranks (granmix.measure.parallel.world()); default serial.
+    allow_missing_frames : bool
+        Measure a dump sequence with missing or empty frames
+        (:func:`granmix.measure.dumps.check_dump_sequence`) instead of refusing it; the
+        metrics then list them under ``frames.missing``.
 
     Returns
     -------
     RunAnalysis on rank 0, None on the other ranks.
+
+    Raises
+    ------
+    DumpSequenceError
+        When a frame the run must have dumped is missing or empty, or frames are out of
+        order (naming the files), unless ``allow_missing_frames`` accepts the first two.
     """
     wall0 = time.perf_counter()
     comm = comm or Communicator(None)
     run_dir = Path(run_dir)
     scene = load_scene(run_dir)
     run_info = _run_record(run_dir, require_finished)
-    files = [Path(p) for p in dumps] if dumps is not None else dump_files(run_dir)
-    if not files:
+    given = [Path(p) for p in dumps] if dumps is not None else dump_files(run_dir)
+    if not given:
         raise AnalysisError(f"{run_dir}: no dump files post/dump.<step>.liggghts[.gz]")
+    expect = _expected_frames(run_dir, run_info, explicit=dumps is not None)
+    files = _readable(run_dir, given, expect)
     if blocks < 1:
         raise AnalysisError(f"blocks must be >= 1, got {blocks}")
     if t_start is not None and t_end is not None and not t_end > t_start:
@@ -141,15 +155,81 @@ def analyse_run(
     v_th = threshold if threshold is not None else threshold_factor * math.sqrt(GRAVITY * scene.d_small)
     if not v_th > 0:
         raise AnalysisError(f"the speed threshold must be > 0 m/s, got {v_th}")
+    # A run that retired its buried deposit: the retired particles go back into the frames.
     plan = FramePlan.build(scene, bin_edges(scene.heap_length, bins), v_th,
-                           (kinematics_along_bins, kinematics_normal_bins) if kinematics else None)
+                           (kinematics_along_bins, kinematics_normal_bins) if kinematics else None,
+                           retired=read_retired(run_dir))
     tracks = track_frames(run_dir, files, plan, scene.dt, comm)
     if tracks is None:
         return None
     rule = f"{threshold_factor} * sqrt(g d_s)" if threshold is None else "given"
     request = Request(blocks=blocks, t_start=t_start, t_end=t_end, threshold_rule=rule, started=wall0)
+    sequence = _accepted(run_dir, check_dump_sequence(given, frame_steps=tracks.steps.tolist(), **expect),
+                         allow_missing_frames)
     metrics, profile, kin = finish(run_dir, scene, plan, tracks, request, run_info)
+    metrics["frames"]["missing"] = _missing_entries(sequence, run_dir)
     return RunAnalysis(metrics=metrics, profile=profile, kinematics=kin)
+
+
+#: Problems of a dump sequence that ``allow_missing_frames`` accepts.
+_ACCEPTABLE = frozenset({"missing", "empty"})
+
+
+def _expected_frames(run_dir: Path, run_info: dict[str, Any], explicit: bool) -> dict[str, Any]:
+    """The keywords of :func:`check_dump_sequence` for this run: interval, last step, whether it is unfinished."""
+    from granmix.runs.rundir import dump_schedule
+
+    every, total = dump_schedule(run_dir)
+    last = None
+    if run_info and not explicit:
+        steps = run_info.get("steps")
+        last = int(steps) if isinstance(steps, (int, float)) and steps > 0 else (total or None)
+    if every <= 0:
+        basis = "no dump interval in scene.json, so no frame can be missed"
+    else:
+        since = "from the first frame given" if explicit else "from step 0"
+        until = (f"up to step {last} (run.json)" if last is not None
+                 else "up to the last frame given" if explicit else "up to the last frame (the run is unfinished)")
+        basis = f"a frame every {every} steps (scene.json derived.dump_every) {since} {until}"
+    return {"dump_every": every, "last_step": last, "first_step": None if explicit else 0,
+            "unfinished": not run_info, "basis": basis}
+
+
+def _readable(run_dir: Path, given: list[Path], expect: dict[str, Any]) -> list[Path]:
+    """The dump files to read: those that exist and are not empty.
+
+    The others are reported with the gaps, once the frames' steps are known (a file may
+    hold several frames); refused here only when no file is left to read.
+    """
+    files = list(check_dump_sequence(given, **{**expect, "dump_every": 0}).files)
+    if not files:
+        _accepted(run_dir, check_dump_sequence(given, **expect), allow_missing_frames=False)
+    return files
+
+
+def _accepted(run_dir: Path, sequence: DumpSequence, allow_missing_frames: bool) -> DumpSequence:
+    """``sequence`` if it is whole, or its only problems are missing/empty frames and those are allowed."""
+    kinds = {p["problem"] for p in sequence.problems}
+    if sequence.ok or (allow_missing_frames and kinds <= _ACCEPTABLE):
+        return sequence
+    if kinds <= _ACCEPTABLE:
+        hint = ("; pass --allow-missing-frames (allow_missing_frames=True) to measure the frames present anyway, "
+                "metrics.json then lists the others under frames.missing")
+    else:
+        hint = "; frames out of order and dump files that do not exist are refused whatever the options"
+    raise sequence.error(str(run_dir), hint)
+
+
+def _missing_entries(sequence: DumpSequence, run_dir: Path) -> list[dict[str, Any]]:
+    """``frames.missing`` of metrics.json: step, file (relative to the run directory when inside it), problem."""
+    out = []
+    for p in sequence.problems:
+        try:
+            name = str(Path(p["file"]).relative_to(run_dir))
+        except ValueError:
+            name = p["file"]
+        out.append({"step": p["step"], "file": name, "problem": p["problem"]})
+    return out
 
 
 def _run_record(run_dir: Path, require_finished: bool) -> dict[str, Any]:

@@ -24,6 +24,7 @@ from granmix.core.errors import AnalysisError, ConfigError, DumpFormatError
 from granmix.measure.dumps import Frame, read_frames
 from granmix.measure.kinematics import FrameKinematics, frame_kinematics
 from granmix.measure.parallel import Communicator
+from granmix.measure.retired import RetiredParticles
 from granmix.measure.surface import bin_index, free_surface, kth_of_flagged
 
 __all__ = ["SceneInfo", "load_scene", "FramePlan", "FrameStats", "FinalFrame", "Tracks", "track_frames"]
@@ -157,10 +158,12 @@ class FramePlan:
     radius_of_type: np.ndarray
     k_along: np.ndarray | None = None
     k_normal: np.ndarray | None = None
+    retired: RetiredParticles | None = None
 
     @classmethod
     def build(cls, scene: SceneInfo, edges: np.ndarray, v_th: float,
-              kinematics_bins: tuple[int, int] | None = None) -> FramePlan:
+              kinematics_bins: tuple[int, int] | None = None,
+              retired: RetiredParticles | None = None) -> FramePlan:
         """The plan for ``scene``.
 
         Parameters
@@ -174,6 +177,9 @@ class FramePlan:
         kinematics_bins : (int, int), optional
             Kinematics bins along the surface (over the heap length) and normal to it
             (one large diameter each, from the surface down); None: no kinematics.
+        retired : RetiredParticles, optional
+            Particles the run retired, put back at rest into every frame from their
+            retirement on.
 
         Returns
         -------
@@ -194,7 +200,7 @@ class FramePlan:
             k_normal = np.linspace(-n_normal * scene.d_large, 0.0, n_normal + 1)
         return cls(edges=edges, thresholds=np.array([v_th, 0.5 * v_th, 2.0 * v_th]),
                    slice_thickness=scene.d_large, known_type=known_type, large_of_type=large_of_type,
-                   radius_of_type=radius_of_type, k_along=k_along, k_normal=k_normal)
+                   radius_of_type=radius_of_type, k_along=k_along, k_normal=k_normal, retired=retired)
 
     @property
     def bins(self) -> int:
@@ -230,6 +236,9 @@ class FrameStats:
         Rows whose type scene.json does not declare (left out).
     kinematics : FrameKinematics or None
         The frame's kinematics sums, when measured and the surface could be fitted.
+    surface_speed : (P,) ndarray or None
+        Median in-plane speed (m/s) of the particles within one slice (one large
+        diameter) below the free surface, per bin; NaN without a surface.
     """
 
     timestep: int
@@ -239,6 +248,7 @@ class FrameStats:
     n_particles: int
     n_unknown_type: int
     kinematics: FrameKinematics | None = None
+    surface_speed: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -268,7 +278,8 @@ class _Rows:
 
 
 def _known_rows(frame: Frame, plan: FramePlan) -> _Rows:
-    """The frame's particles of declared type; DumpFormatError on a negative id."""
+    """The frame's particles of declared type, with the particles retired by then put back
+    at rest (:mod:`granmix.measure.retired`); DumpFormatError on a negative id."""
     ids = frame["id"].astype(np.int64)
     types = frame["type"].astype(np.int64)
     tmax = plan.known_type.size - 1
@@ -285,6 +296,19 @@ def _known_rows(frame: Frame, plan: FramePlan) -> _Rows:
         r = frame["radius"] if "radius" in frame else plan.radius_of_type[types]
     if ids.size and ids.min() < 0:
         raise DumpFormatError(f"{frame.path}: line {frame.line}: negative particle id {ids.min()}")
+    if plan.retired is not None and plan.retired.size:
+        back = plan.retired.at(frame.timestep)
+        if np.any(back):
+            rp = plan.retired
+            clash = np.intersect1d(rp.ids[back], ids)
+            if clash.size:
+                raise AnalysisError(f"{frame.path}: particle {int(clash[0])} is in this dump although it was retired "
+                                    "before it; the retirement records do not belong to these dumps")
+            n = int(back.sum())
+            ids, types = np.concatenate([ids, rp.ids[back]]), np.concatenate([types, rp.types[back]])
+            x, z = np.concatenate([x, rp.x[back]]), np.concatenate([z, rp.z[back]])
+            vx, vz = np.concatenate([vx, np.zeros(n)]), np.concatenate([vz, np.zeros(n)])
+            r = np.concatenate([r, rp.radius[back]])
     return _Rows(ids, types, x, z, vx, vz, r, n_unknown)
 
 
@@ -310,7 +334,12 @@ def _frame_stats(rows: _Rows, flowing: np.ndarray, step: int, plan: FramePlan) -
         kin = frame_kinematics(x, z, rows.vx, rows.vz, plan.large_of_type[rows.types], vol,
                                (float(a), float(b)), plan.k_along, plan.k_normal, timestep=step)
     slope = float(fit[0]) if fit is not None else float("nan")
-    return FrameStats(step, zs, zb, slope, int(rows.ids.size), rows.n_unknown, kin)
+    top = under & (z > zs_of - plan.slice_thickness) & (pb >= 0)
+    speed = np.hypot(rows.vx, rows.vz)
+    surf = np.full(bins, np.nan)
+    for p in np.unique(pb[top]):
+        surf[p] = float(np.median(speed[top & (pb == p)]))
+    return FrameStats(step, zs, zb, slope, int(rows.ids.size), rows.n_unknown, kin, surf)
 
 
 # --------------------------------------------------------------------------- the pass over the frames

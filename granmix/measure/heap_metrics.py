@@ -252,6 +252,10 @@ def _layer_block(stats: list[FrameStats], m: _Measured, plan: FramePlan, request
         dv = q25 = q75 = float("nan")
     cosang = math.cos(math.radians(angle)) if math.isfinite(angle) else float("nan")
     thresholds, sens, xbar = plan.thresholds, m.sens, m.main["xbar_l"]
+    speeds = np.concatenate([s.surface_speed for s in stats if s.surface_speed is not None] or [np.zeros(0)])
+    speeds = speeds[np.isfinite(speeds)]
+    surface = (float(np.median(speeds)), [float(v) for v in np.percentile(speeds, [25, 75])]) if speeds.size \
+        else (float("nan"), [float("nan"), float("nan")])
     return {
         "criterion": LAYER_CRITERION,
         "threshold_m_s": float(thresholds[0]),
@@ -261,6 +265,8 @@ def _layer_block(stats: list[FrameStats], m: _Measured, plan: FramePlan, request
         "delta_vertical_iqr_m": [q25, q75],
         "delta_over_d_l": dv * cosang / d_large if math.isfinite(dv) else float("nan"),
         "surface_angle_deg": angle,
+        "surface_speed_m_s": surface[0],
+        "surface_speed_iqr_m_s": surface[1],
         "sensitivity": {
             "threshold_half_m_s": float(thresholds[1]),
             "threshold_double_m_s": float(thresholds[2]),

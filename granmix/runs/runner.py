@@ -27,9 +27,12 @@ from pathlib import Path
 from typing import Any
 
 from granmix.core.errors import SimulationError
-from granmix.core.io import in_progress_path
+from granmix.core.io import atomic_file
+from granmix.runs.segments import Controller, Decision, decided, saved_decisions
 from granmix.runs.rundir import (
     INPUT,
+    check_engine_outputs,
+    run_storage_error,
     is_finished,
     load_run,
     read_run_record,
@@ -53,7 +56,8 @@ _TOTAL = re.compile(r"a total of (\d+) particle templates \(mass (\S+)\) inserte
 _LOOP = re.compile(r"^Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 _SPLIT = re.compile(r"^(Pair|Neigh|Comm|Outpt|Modify|Other)\s+time \(%\) = (\S+)")
 _DANGEROUS = re.compile(r"^Dangerous builds = (\d+)")
-_RESTART = re.compile(r"^restart\.(\d+)\.bin$")
+_RESTART = re.compile(r"^(restart|segment)\.(\d+)\.bin$")
+_SEGMENT_END = re.compile(r"^granmix segment end (\d+)\s*$")
 
 
 def launcher_command(ranks: int, mpi: str | None, liggghts: str, infile: str) -> list[str]:
@@ -88,31 +92,41 @@ def _mpi_env() -> dict[str, str]:
 
 
 def newest_complete_restart(rundir: Path) -> tuple[int, Path] | None:
-    """The newest restart file whose step the log has passed, or None."""
+    """The newest restart file known to be complete, or None.
+
+    A periodic restart (``restart.<step>.bin``) is complete once the log has passed its
+    step (LIGGGHTS writes it before the thermo line of that step); a segment's restart
+    (``segment.<step>.bin``, :mod:`granmix.runs.segments`) once the log says
+    ``granmix segment end <step>``, which the engine prints after writing it.
+    """
     restarts = []
-    for path in (rundir / "restart").glob("restart.*.bin"):
+    for path in (rundir / "restart").glob("*.bin"):
         match = _RESTART.match(path.name)
         if match:
-            restarts.append((int(match.group(1)), path))
+            restarts.append((int(match.group(2)), match.group(1) == "segment", path))
     if not restarts:
         return None
-    logged = _max_logged_step(rundir / "log.liggghts")
-    for step, path in sorted(restarts, reverse=True):
-        if step <= logged and path.stat().st_size > 0:
+    logged, ends = _logged_steps(rundir / "log.liggghts")
+    for step, is_segment, path in sorted(restarts, key=lambda r: (r[0], r[1]), reverse=True):
+        done = step in ends if is_segment else step <= logged
+        if done and path.stat().st_size > 0:
             return step, path
     return None
 
 
-def _max_logged_step(log: Path) -> int:
-    best = -1
+def _logged_steps(log: Path) -> tuple[int, set[int]]:
+    """The largest thermo step of the log and the steps at which a segment ended."""
+    best, ends = -1, set[int]()
     if not log.exists():
-        return best
+        return best, ends
     with log.open(errors="replace") as fh:
         for line in fh:
             match = _THERMO.match(line)
             if match:
                 best = max(best, int(match.group(1)))
-    return best
+            elif (end := _SEGMENT_END.match(line)) is not None:
+                ends.add(int(end.group(1)))
+    return best, ends
 
 
 class LogMonitor:
@@ -216,6 +230,7 @@ def run(
     mpi: str | None = None,
     liggghts: str = "liggghts",
     progress: bool = True,
+    controller: Controller | None = None,
 ) -> dict[str, Any]:
     """Run (or continue) the LIGGGHTS job of a run directory and check its output.
 
@@ -231,12 +246,18 @@ def run(
         LIGGGHTS executable.
     progress : bool
         Draw a progress bar with ETA on standard error.
+    controller : Controller, optional
+        Run in segments (:mod:`granmix.runs.segments`): the controller chooses where
+        each segment ends and decides between segments (retire the buried deposit, stop
+        once the answer is known). A scene that retires its deposit needs one
+        (:func:`granmix.measure.control.controller_for`).
 
     Returns
     -------
     dict
         The content of ``run.json``: wall time (s), ranks, steps, inserted particles
-        and mass (kg), expected mass, LIGGGHTS timing split.
+        and mass (kg), expected mass, LIGGGHTS timing split; for a run in segments also
+        ``control`` (the decisions taken) and ``stopped`` (why it ended early, if it did).
 
     Raises
     ------
@@ -249,25 +270,86 @@ def run(
     scene, derived = load_run(out)
     if ranks < 1:
         raise SimulationError(f"ranks = {ranks}: at least one MPI rank is needed")
+    if controller is None and derived.get("retire"):
+        raise SimulationError(
+            f"{out}: the scene retires its buried deposit (run.retire), which needs the controller that decides what "
+            "is buried: run it with `granmix run`, or pass controller=granmix.measure.control.controller_for(...)"
+        )
     segments = read_segments(out)
-    infile, start_step = _input_for_segment(out, scene, derived)
+    total = int(derived["steps_total"])
+    decisions: list[Decision] = []
+    seg: LogMonitor | None = None
+    while True:
+        start, restart = _restart_point(out)
+        plan: dict[str, Any] | None = None
+        if controller is not None:
+            decision = decided(out, controller, start) if start > 0 else None
+            if decision is not None:
+                decisions.append(decision)
+            if start >= total or (decision is not None and decision.stop):
+                break
+            plan = {"end_step": controller.next_end(start, total), "include": decision.include if decision else None}
+        seg = _segment(out, scene, derived, (start, restart), plan, ranks, mpi, liggghts, progress, segments)
+        if plan is None or plan["end_step"] >= total:
+            break
+    return _finish_run(out, scene, derived, seg, segments, ranks, decisions)
+
+
+def _restart_point(out: Path) -> tuple[int, Path | None]:
+    """The step the next segment starts at and its restart file (0 and None: a fresh start)."""
+    resume = newest_complete_restart(out)
+    return (0, None) if resume is None else (resume[0], resume[1])
+
+
+def _segment(out: Path, scene: dict[str, Any], derived: dict[str, Any], begin: tuple[int, Path | None],
+             plan: dict[str, Any] | None, ranks: int, mpi: str | None, liggghts: str, progress: bool,
+             segments: list[dict[str, Any]]) -> LogMonitor:
+    """Run one engine segment from ``begin`` (its step and restart file; None: the start) and check it."""
+    from granmix.scenes.engine import render_input
+
+    start, restart = begin
+    target = int(derived["steps_total"]) if plan is None else int(plan["end_step"])
+    if restart is None and plan is None:
+        infile = INPUT
+    else:
+        text = render_input(scene, derived, resume_from=None if restart is None else str(restart.relative_to(out)),
+                            segment=plan)
+        infile = write_resume_input(out, text).name
     cmd = launcher_command(ranks, mpi, liggghts, infile)
-    seg = LogMonitor(derived["steps_total"])
+    seg = LogMonitor(target)
     book: dict[str, Any] = {
         "t0": time.monotonic(),
         "rundir": out,
         "segments": segments,
-        "current": {"start_step": start_step, "step": start_step, "wall_s": 0.0, "ranks": ranks},
+        "current": {"start_step": start, "step": start, "wall_s": 0.0, "ranks": ranks, "command": cmd},
     }
-    code = _run_segment(out, cmd, seg, book, _progress_bar(derived["steps_total"], start_step, progress))
-    book["current"].update(step=seg.step, wall_s=time.monotonic() - book["t0"])
-    segments = segments + [book["current"]]
-    write_segments(out, segments)
-    expected = _check_segment(out, derived, seg, code)
+    try:
+        code = _run_segment(out, cmd, seg, book, _progress_bar(target, start, progress))
+        book["current"].update(step=seg.step, wall_s=time.monotonic() - book["t0"])
+        segments.append(book["current"])
+        if code == 0 and seg.failure is None:
+            check_engine_outputs(out, seg.step)  # LIGGGHTS does not notice a full disk
+        write_segments(out, segments)
+    except OSError as err:  # the log, segments.json or the engine's outputs: the file system refused
+        raise run_storage_error(out, err, seg.step) from err
+    _check_segment(out, target, seg, code)
+    return seg
+
+
+def _finish_run(out: Path, scene: dict[str, Any], derived: dict[str, Any], seg: LogMonitor | None,
+                segments: list[dict[str, Any]], ranks: int, decisions: list[Decision]) -> dict[str, Any]:
+    """Check the feed, compress the dumps and write ``run.json``; return its content."""
+    if seg is None:  # resumed after the last segment had already ended: read its log again
+        seg = LogMonitor(int(derived["steps_total"]))
+        for line in read_log_lines(out):
+            seg.feed(line)
+    decisions = saved_decisions(out) if decisions else decisions  # those of earlier invocations too
+    stopped = next((d for d in decisions if d.stop), None)
+    expected = _check_feed(out, derived, seg)
     if scene["outputs"]["compress_dumps"]:
         compress_dumps(out / "post")
-    result = {
-        "status": "complete",
+    result: dict[str, Any] = {
+        "status": "complete" if stopped is None else "stopped",
         "wall_time_s": sum(s["wall_s"] for s in segments),
         "ranks": ranks,
         "steps": seg.step,
@@ -279,21 +361,14 @@ def run(
         "expected_mass_kg": expected,
         "dangerous_builds": seg.dangerous_builds,
         "last_segment": {**seg.loop, "split_percent": seg.split},
-        "command": cmd,
+        "command": segments[-1].get("command") if segments else None,
     }
+    if decisions:
+        result["control"] = [{"step": d.step, "reason": d.reason, **d.record} for d in decisions]
+    if stopped is not None:
+        result["stopped"] = {"step": stopped.step, "time_s": stopped.step * derived["dt"], "reason": stopped.reason}
     write_run_record(out, result)
     return result
-
-
-def _input_for_segment(out: Path, scene: dict[str, Any], derived: dict[str, Any]) -> tuple[str, int]:
-    """The input file of the next segment and its first step (a resume input after a restart)."""
-    from granmix.scenes.engine import render_input
-
-    resume = newest_complete_restart(out)
-    if resume is None:
-        return INPUT, 0
-    text = render_input(scene, derived, resume_from=str(resume[1].relative_to(out)))
-    return write_resume_input(out, text).name, resume[0]
 
 
 def _run_segment(out: Path, cmd: list[str], seg: LogMonitor, book: dict[str, Any], bar: Any) -> int:
@@ -308,6 +383,9 @@ def _run_segment(out: Path, cmd: list[str], seg: LogMonitor, book: dict[str, Any
             raise SimulationError(f"cannot start {cmd[0]!r}: {err}; run `make setup` to install LIGGGHTS and Open MPI") from err
         try:
             _stream(proc, log, seg, bar, book)
+        except BaseException:
+            proc.send_signal(signal.SIGTERM)  # do not wait 30 s for an engine still running
+            raise
         finally:
             try:
                 code = proc.wait(timeout=30)
@@ -319,15 +397,19 @@ def _run_segment(out: Path, cmd: list[str], seg: LogMonitor, book: dict[str, Any
     return code
 
 
-def _check_segment(out: Path, derived: dict[str, Any], seg: LogMonitor, code: int) -> float:
-    """Raise :class:`SimulationError` unless the segment ended the run cleanly; return the expected mass, kg."""
+def _check_segment(out: Path, target: int, seg: LogMonitor, code: int) -> None:
+    """Raise :class:`SimulationError` unless the segment reached ``target`` cleanly."""
     tail = "\n".join(seg.tail)
     if seg.failure is not None:
         raise SimulationError(f"{out}: {seg.failure}", tail)
     if code != 0:
         raise SimulationError(f"{out}: LIGGGHTS exited with code {code}", tail)
-    if not seg.loop or seg.step < derived["steps_total"]:
-        raise SimulationError(f"{out}: LIGGGHTS stopped at step {seg.step} of {derived['steps_total']} without an error message", tail)
+    if not seg.loop or seg.step < target:
+        raise SimulationError(f"{out}: LIGGGHTS stopped at step {seg.step} of {target} without an error message", tail)
+
+
+def _check_feed(out: Path, derived: dict[str, Any], seg: LogMonitor) -> float:
+    """Raise :class:`SimulationError` when the feed fell short; return the expected mass, kg."""
     expected = expected_inserted_mass(derived, seg.last_insert_step)
     requested = expected_inserted_particles(derived, seg.last_insert_step)
     shortfall = 1.0 - seg.total_inserted / requested if requested > 0 else 0.0
@@ -335,7 +417,7 @@ def _check_segment(out: Path, derived: dict[str, Any], seg: LogMonitor, code: in
         raise SimulationError(
             f"{out}: the feed fell short: {seg.total_inserted} particles inserted of {requested:.1f} requested "
             f"({shortfall:.1%} short, at most {MAX_INSERTION_SHORTFALL:.0%} allowed)",
-            tail,
+            "\n".join(seg.tail),
         )
     return expected
 
@@ -348,10 +430,8 @@ def compress_dumps(post: Path) -> list[Path]:
     written = []
     for path in sorted(post.glob("dump.*.liggghts")):
         target = path.with_name(path.name + ".gz")
-        tmp = in_progress_path(target)
-        with path.open("rb") as src, gzip.open(tmp, "wb", compresslevel=3) as dst:
+        with path.open("rb") as src, atomic_file(target) as fh, gzip.open(fh, "wb", compresslevel=3) as dst:
             shutil.copyfileobj(src, dst)
-        os.replace(tmp, target)
         path.unlink()
         written.append(target)
     return written

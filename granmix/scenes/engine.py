@@ -171,7 +171,13 @@ def _num(value: float) -> str:
     return f"{value:.10g}"
 
 
-def render_input(scene: Mapping[str, Any], derived: Mapping[str, Any], *, resume_from: str | None = None) -> str:
+def render_input(
+    scene: Mapping[str, Any],
+    derived: Mapping[str, Any],
+    *,
+    resume_from: str | None = None,
+    segment: Mapping[str, Any] | None = None,
+) -> str:
     """Text of the LIGGGHTS input for a scene.
 
     Parameters
@@ -181,9 +187,16 @@ def render_input(scene: Mapping[str, Any], derived: Mapping[str, Any], *, resume
     resume_from : str, optional
         Restart file (relative to the run directory) to continue from instead of a
         fresh start.
+    segment : mapping, optional
+        A run in segments (:mod:`granmix.runs.segments`): ``end_step``, the step this
+        segment runs to, where it writes ``restart/segment.<end_step>.bin`` and prints
+        ``granmix segment end <end_step>``; ``include``, a commands file (relative to the
+        run directory) applied after a zero-step setup run, or None.
 
     The template is ``derived["template"]``, so other scene kinds that extend
     ``base.liggghts.j2`` reuse the runner and its resume logic unchanged.
     """
     template = environment().get_template(derived["template"])
-    return template.render(scene=scene, d=derived, resume_from=resume_from)
+    # run directories rendered before the derived block carried gravity had 9.81 written in
+    derived = {"gravity": GRAVITY, **derived}
+    return template.render(scene=scene, d=derived, resume_from=resume_from, segment=segment)

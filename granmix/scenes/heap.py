@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from granmix.core.schema import optional_block
 from granmix.scenes.engine import DUMP_COLUMNS, engine_block, feed_species, liggghts_primes
 from granmix.scenes.geometry import bottom_stl_text, scene_layout
 from granmix.scenes.layering import load_scene
@@ -49,7 +50,7 @@ def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
     mass_rate = solid_rate * mean_density
     primes = liggghts_primes(run["seed"], 2 + sum(len(s["templates"]) for s in species))
     d_min = min(t["radius"] for s in species for t in s["templates"]) * 2.0
-    return {
+    out = {
         "template": "heap.liggghts.j2",
         "types": {str(s["type"]): {"species": s["species"], "diameter": s["diameter"], "density": s["density"]} for s in species},
         "species": species,
@@ -67,6 +68,25 @@ def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
         "seeds": primes,
         "dump_columns": list(DUMP_COLUMNS) + (["radius"] if sp["size_spread"] > 0 else []),
     }
+    retire = retire_settings(scene, engine)
+    if retire is not None:
+        out["retire"] = retire
+    return out
+
+
+def retire_settings(scene: Mapping[str, Any], engine: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The retirement of the buried deposit in steps and metres, or None when it is off.
+
+    Returns ``every`` (steps between retirements, a multiple of the dump interval),
+    ``depth_m`` and ``skin_m`` (below the flowing layer's bottom, m) and the settings as
+    given (``interval`` s, ``depth`` and ``skin`` in large diameters).
+    """
+    block = optional_block("scene", "run.retire", scene)
+    if block is None or block["interval"] is None:
+        return None
+    d_l = float(scene["species"]["R_d"]) * float(scene["species"]["d_s"])
+    every = engine["dump_every"] * max(1, round(block["interval"] / engine["dump_interval"]))
+    return {**block, "every": int(every), "depth_m": block["depth"] * d_l, "skin_m": block["skin"] * d_l}
 
 
 def heap_geometry_from(derived: Mapping[str, Any]) -> Any:

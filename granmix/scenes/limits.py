@@ -15,6 +15,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from granmix.core.errors import ConfigError
+from granmix.core.schema import check_finite
 
 #: Smallest N = t_c / dt at which the heaps of the stability battery stay stable
 #: (``docs/stability.md``, ``granmix check-stability``): dt = t_c/10 passes at t_c = 5e-4
@@ -138,6 +139,7 @@ def check_scene(scene: Mapping[str, Any], *, source: str) -> None:
     """
     from granmix.scenes.geometry import feed_region_height, required_height, scene_layout
 
+    check_finite(scene, source=source)  # every comparison below is false for NaN
     sp, geo, feed, con, run = (scene[k] for k in ("species", "geometry", "feed", "contacts", "run"))
     d_l = sp["R_d"] * sp["d_s"]
     d_max = max(d_l, sp["d_s"]) * (1.0 + sp["size_spread"])
@@ -203,6 +205,35 @@ def check_scene(scene: Mapping[str, Any], *, source: str) -> None:
             ),
             stacklevel=3,
         )
+    check_retire(scene, source=source)
+
+
+def check_retire(scene: Mapping[str, Any], *, source: str) -> None:
+    """Checks of ``run.retire`` (heap scenes): the interval against the dumps and the run, skin within depth."""
+    from granmix.core.schema import optional_block
+
+    run = scene["run"]
+    block = optional_block("scene", "run.retire", scene)
+    if block is None or block["interval"] is None:
+        return
+    interval = float(block["interval"])
+    ratio = interval / float(run["dump_interval"])
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        raise ConfigError(
+            f"{source}: run.retire.interval = {block['interval']!r} s must be a whole multiple of run.dump_interval = "
+            f"{run['dump_interval']!r} s: a retirement reads the dump written at its step"
+        )
+    if interval >= float(run["duration"]):
+        raise ConfigError(
+            f"{source}: run.retire.interval = {block['interval']!r} s is not shorter than run.duration = "
+            f"{run['duration']!r} s, so nothing would be retired; shorten it or leave run.retire out"
+        )
+    depth, skin = block["depth"], block["skin"]
+    if skin > depth:
+        raise ConfigError(
+            f"{source}: run.retire.skin = {skin!r} must not exceed run.retire.depth = {depth!r} (large diameters): "
+            "the held skin lies between the flowing layer and the retired deposit"
+        )
 
 
 def check_run(scene: Mapping[str, Any], *, source: str) -> None:
@@ -211,6 +242,7 @@ def check_run(scene: Mapping[str, Any], *, source: str) -> None:
     The time step against the stability and accuracy limits, and the output intervals
     against the time step and the duration; :class:`ConfigError` on failure.
     """
+    check_finite(scene, source=source)
     con, run = scene["contacts"], scene["run"]
     n = run["steps_per_collision"]
     if n < MIN_STABLE_STEPS_PER_COLLISION:

@@ -219,6 +219,41 @@ properties:
         description: Simulated time between two thermo lines (progress, NaN and lost-particle checks), s.
         exclusiveMinimum: 0
         default: 0.05
+      retire:
+        type: object
+        x-granmix-optional: true
+        additionalProperties: false
+        description: >
+          Retire the buried deposit (docs/cost.md): every `interval` of simulated time the
+          run stops, the particles that are deposited (slow since their deposition, by the
+          analysis' criterion) and deeper than `depth` large diameters below the local bottom
+          of the flowing layer are written to retire/ and removed from the simulation, and
+          the deposited particles between `skin` and `depth` large diameters below it are
+          held fixed (fix freeze), so the flowing layer still runs over a granular bed. The
+          analysis merges the retired particles back into the deposit. Off when the block is
+          absent or its interval is null.
+        properties:
+          interval:
+            type: ["number", "null"]
+            description: >
+              Simulated time between two retirements, s; a multiple of run.dump_interval
+              (a retirement reads the dump written at its step). null: no retirement.
+            exclusiveMinimum: 0
+            default: null
+          depth:
+            type: number
+            description: Depth below the flowing layer's bottom beyond which deposited particles are retired, in large diameters.
+            minimum: 1
+            maximum: 100
+            default: 6
+          skin:
+            type: number
+            description: >
+              Depth below the flowing layer's bottom beyond which deposited particles are held
+              fixed until they are retired, in large diameters (at most `depth`).
+            minimum: 0
+            maximum: 100
+            default: 3
   outputs:
     type: object
     additionalProperties: false

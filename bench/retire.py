@@ -1,0 +1,225 @@
+"""Retiring the buried deposit against the plain heap: cost and answer, side by side.
+
+    python bench/retire.py [--R-rho 1 3] [--duration 16] [--width 0.4] [--workdir runs/cost]
+                           [--interval 1] [--depth 6] [--skin 3] [--csv docs/cost/retire.csv]
+
+For each density ratio the plain and the retiring run of the same scene (the ``paper``
+heap by default, ``R_d = 1.5``, feed ``c_l = 0.1``, same seed) run at the same time, one
+core each, so both see the same machine. Each run's CPU time is measured from the
+operating system (``os.wait4``: LIGGGHTS, MPI and, for the retiring run, the Python
+decisions between its segments); its cost per simulated second against time comes from
+the thermo lines (wall-clock time per step of the engine, by segment). Printed: both
+runs' CPU seconds, particles at the end, ``xbar_l`` with its standard error, the flowing
+layer's depth and surface speed, and last the CPU ratio at the run's duration and the
+ratio projected to 40 s from the measured curves (the plain run's cost rate grows with
+the particles it holds, extrapolated linearly in time from its last half; the retiring
+run's levels off, extrapolated by the mean of its last quarter).
+
+A pair whose run directories already hold finished runs is not run again (the study
+resumes); rows are written to ``--csv`` as each pair finishes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+_THERMO = re.compile(r"^\s*(\d+)\s+(\d+)\s+(\S+)\s+(\S+)\s*$")
+_SEGMENT = re.compile(r"^# granmix run: .* \(from step (\d+)\)")
+CSV_COLUMNS = ("R_d", "R_rho", "c_l", "mode", "duration_s", "cpu_s", "particles_end", "xbar_l", "xbar_l_se",
+               "delta_m", "surface_speed_m_s", "retired", "cpu_source")
+
+
+def granmix(*args: str) -> list[str]:
+    """The granmix command beside this Python."""
+    return [str(Path(sys.executable).with_name("granmix")), *args]
+
+
+def render(out: Path, R_rho: float, args: argparse.Namespace, retire: bool) -> None:
+    """Render one run directory unless it exists."""
+    if (out / "scene.json").exists():
+        return
+    sets = [f"run.duration={args.duration:g}", f"species.R_rho={R_rho:g}", f"species.R_d={args.R_d:g}",
+            f"feed.c_l={args.c_l:g}", f"geometry.width={args.width:g}"]
+    if retire:
+        sets += [f"run.retire.interval={args.interval:g}", f"run.retire.depth={args.depth:g}",
+                 f"run.retire.skin={args.skin:g}"]
+    cmd = granmix("render", args.scene, "-o", str(out))
+    for s in sets:
+        cmd += ["--set", s]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+
+
+def run_side_by_side(dirs: list[Path]) -> dict[Path, float]:
+    """Run the unfinished directories at the same time (one rank each); CPU seconds of each."""
+    procs = {}
+    for d in dirs:
+        if (d / "run.json").exists():
+            continue
+        log = (d / "bench-run.out").open("w")
+        procs[d] = subprocess.Popen(granmix("run", str(d), "--ranks", "1", "--mpi", "mpiexec --bind-to none",
+                                            "--no-progress"), stdout=log, stderr=subprocess.STDOUT)
+    cpu = {}
+    for d, proc in procs.items():
+        _, status, usage = os.wait4(proc.pid, 0)
+        if status != 0:
+            raise SystemExit(f"{d}: granmix run failed; see {d / 'bench-run.out'} and {d / 'log.liggghts'}")
+        cpu[d] = usage.ru_utime + usage.ru_stime
+        (d / "bench-cpu.json").write_text(json.dumps({"cpu_s": cpu[d], "measured": time.time()}))
+    return cpu
+
+
+def cpu_of(d: Path) -> tuple[float, str]:
+    """CPU seconds of a finished run: measured by this bench, else the engine's wall time on one rank."""
+    rec = d / "bench-cpu.json"
+    if rec.exists():
+        return float(json.loads(rec.read_text())["cpu_s"]), "os.wait4"
+    curve = cost_curve(d)
+    return float(curve[-1, 2]), "engine wall time, 1 rank (run outside the bench)"
+
+
+def cost_curve(d: Path) -> np.ndarray:
+    """(simulated time s, particles in the simulation, cumulative engine wall time s) per thermo line."""
+    dt = json.loads((d / "scene.json").read_text())["derived"]["dt"]
+    rows, offset, last_cpu = [], 0.0, 0.0
+    for line in (d / "log.liggghts").read_text(errors="replace").splitlines():
+        if _SEGMENT.match(line):
+            offset += last_cpu
+            last_cpu = 0.0
+            continue
+        m = _THERMO.match(line)
+        if m:
+            last_cpu = float(m.group(4))
+            rows.append((int(m.group(1)) * dt, int(m.group(2)), offset + last_cpu))
+    data = np.array(rows, dtype=float)
+    # a resumed segment repeats steps it had done: keep the last record of each time
+    _, keep = np.unique(data[::-1, 0], return_index=True)
+    return data[::-1][keep]
+
+
+def projected(curve: np.ndarray, until: float, *, levels_off: bool) -> float:
+    """Engine time to ``until`` s from the measured curve, extrapolating its cost rate."""
+    t, cost = curve[:, 0], curve[:, 2]
+    if until <= t[-1]:
+        return float(np.interp(until, t, cost))
+    rate_t = 0.5 * (t[1:] + t[:-1])
+    rate = np.diff(cost) / np.maximum(np.diff(t), 1e-12)
+    if levels_off:
+        tail = rate_t >= 0.75 * t[-1]
+        r = float(np.mean(rate[tail]))
+        return float(cost[-1] + r * (until - t[-1]))
+    tail = rate_t >= 0.5 * t[-1]
+    slope, icpt = np.polyfit(rate_t[tail], rate[tail], 1)
+    t_end = t[-1]
+    return float(cost[-1] + icpt * (until - t_end) + 0.5 * slope * (until**2 - t_end**2))
+
+
+def measure(d: Path) -> dict[str, float]:
+    """Analyse a finished run (once) and return its figures."""
+    if not (d / "metrics.json").exists():
+        subprocess.run(granmix("analyse", str(d), "--serial"), check=True, stdout=subprocess.DEVNULL)
+    m = json.loads((d / "metrics.json").read_text())
+    r = json.loads((d / "run.json").read_text())
+    layer = m.get("flowing_layer") or {}
+    retired = sum(c.get("retired", 0) for c in r.get("control", []))
+    return {"xbar_l": m["xbar_l"], "xbar_l_se": m["xbar_l_se"], "delta_m": layer.get("delta_m"),
+            "surface_speed_m_s": layer.get("surface_speed_m_s"), "particles_end": r["particles"], "retired": retired,
+            "inserted": r["inserted_particles"]}
+
+
+def write_rows(path: Path, rows: list[dict[str, object]]) -> None:
+    """Merge rows into the CSV (one row per R_d, R_rho, c_l, mode, duration)."""
+    key = ("R_d", "R_rho", "c_l", "mode", "duration_s")
+    old = []
+    if path.exists():
+        with path.open() as fh:
+            old = list(csv.DictReader(fh))
+    new_keys = {tuple(str(r[k]) for k in key) for r in rows}
+    kept = [r for r in old if tuple(r[k] for k in key) not in new_keys]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".in_progress")
+    with tmp.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=CSV_COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        for r in kept + rows:
+            w.writerow(r)
+    os.replace(tmp, path)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--R-rho", type=float, nargs="+", default=[1.0, 3.0])
+    ap.add_argument("--R-d", type=float, default=1.5)
+    ap.add_argument("--c-l", type=float, default=0.1)
+    ap.add_argument("--duration", type=float, default=16.0)
+    ap.add_argument("--width", type=float, default=0.4)
+    ap.add_argument("--scene", default="paper")
+    ap.add_argument("--interval", type=float, default=1.0)
+    ap.add_argument("--depth", type=float, default=6.0)
+    ap.add_argument("--skin", type=float, default=3.0)
+    ap.add_argument("--workdir", type=Path, default=Path("runs/cost"))
+    ap.add_argument("--csv", type=Path, default=Path("docs/cost/retire.csv"))
+    ap.add_argument("--curves", type=Path, default=Path("docs/cost/curves.csv"))
+    ap.add_argument("--project", type=float, default=40.0, help="duration to project the ratio to, s")
+    args = ap.parse_args()
+    tag = f"k{args.depth:g}-s{args.skin:g}-T{args.interval:g}"
+    ratios = []
+    for R_rho in args.R_rho:
+        base = f"Rd{args.R_d:g}-Rrho{R_rho:g}-c{args.c_l:g}-W{args.width:g}-{args.duration:g}s"
+        plain, retire = args.workdir / f"plain-{base}", args.workdir / f"retire-{tag}-{base}"
+        render(plain, R_rho, args, retire=False)
+        render(retire, R_rho, args, retire=True)
+        run_side_by_side([plain, retire])
+        rows, curves = [], []
+        for mode, d in (("plain", plain), ("retire", retire)):
+            cpu, source = cpu_of(d)
+            fig = measure(d)
+            rows.append({"R_d": args.R_d, "R_rho": R_rho, "c_l": args.c_l, "mode": mode, "duration_s": args.duration,
+                         "cpu_s": round(cpu, 1), "cpu_source": source, **fig})
+            curve = cost_curve(d)
+            curves.append(curve)
+            print(f"R_rho = {R_rho:g} {mode:6s}: {cpu:8.0f} CPU s ({source}); {fig['particles_end']} particles at the end"
+                  f" ({fig['retired']} retired); xbar_l = {fig['xbar_l']:.4f} +- {fig['xbar_l_se']:.4f}; "
+                  f"delta = {fig['delta_m']}, surface speed = {fig['surface_speed_m_s']}")
+        write_rows(args.csv, rows)
+        _write_curves(args.curves, R_rho, args.R_d, args.c_l, curves)
+        at_end = rows[0]["cpu_s"] / rows[1]["cpu_s"]  # type: ignore[operator]
+        proj = projected(curves[0], args.project, levels_off=False) / projected(curves[1], args.project, levels_off=True)
+        ratios.append((R_rho, at_end, proj))
+        z = abs(rows[0]["xbar_l"] - rows[1]["xbar_l"]) / np.hypot(rows[0]["xbar_l_se"], rows[1]["xbar_l_se"])  # type: ignore[operator]
+        print(f"R_rho = {R_rho:g}: xbar_l plain - retire = {z:.2f} combined standard errors")
+    for R_rho, at_end, proj in ratios:
+        print(f"ratio plain / retire at R_rho = {R_rho:g}: {at_end:.2f}x CPU at {args.duration:g} s, "
+              f"{proj:.2f}x engine time projected to {args.project:g} s")
+
+
+def _write_curves(path: Path, R_rho: float, R_d: float, c_l: float, curves: list[np.ndarray]) -> None:
+    old = []
+    if path.exists():
+        with path.open() as fh:
+            old = [r for r in csv.DictReader(fh) if not (float(r["R_rho"]) == R_rho and float(r["R_d"]) == R_d)]
+    tmp = path.with_name(path.name + ".in_progress")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tmp.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["R_d", "R_rho", "c_l", "mode", "t_s", "particles", "engine_s"])
+        for r in old:
+            w.writerow([r["R_d"], r["R_rho"], r["c_l"], r["mode"], r["t_s"], r["particles"], r["engine_s"]])
+        for mode, curve in zip(("plain", "retire"), curves):
+            step = max(1, len(curve) // 200)
+            for t, n, c in curve[::step]:
+                w.writerow([R_d, R_rho, c_l, mode, f"{t:.4g}", int(n), f"{c:.4g}"])
+    os.replace(tmp, path)
+
+
+if __name__ == "__main__":
+    main()

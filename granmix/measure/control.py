@@ -1,0 +1,202 @@
+"""Decisions between the segments of a heap run: retire the buried deposit.
+
+A heap that retires its buried deposit (``run.retire``, docs/cost.md) runs in segments
+(:mod:`granmix.runs.segments`). After each segment :class:`RetireController` reads the
+dumps written so far with the deposit analysis' own criteria
+(:mod:`granmix.measure.heap_input`, :mod:`granmix.measure.centroid`): a particle is
+*deposited* once it stays slow from some dump on, and the flowing layer's bottom in each
+streamwise bin is that of the last dump. Deposited particles deeper than ``depth`` large
+diameters below that bottom are *retired*: written to ``control/retired.<step>.csv`` and
+removed from the simulation; deposited particles between ``skin`` and ``depth`` are
+*held* fixed (``fix freeze``, velocities zeroed) so the flowing layer still runs over a
+rough granular bed. The analysis puts the retired particles back, at rest, into every dump from their
+retirement on (:mod:`granmix.measure.retired`), so a retiring run is measured like any other.
+
+Bins without a flowing layer in the last dump retire and hold nothing.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from granmix.core.constants import GRAVITY
+from granmix.core.errors import AnalysisError
+from granmix.core.io import make_dirs, write_text_atomic
+from granmix.measure.centroid import deposition_steps
+from granmix.measure.dumps import dump_files, read_frames
+from granmix.measure.heap_input import FinalFrame, FramePlan, Tracks, load_scene, track_frames
+from granmix.measure.retired import read_retired, write_retired_table
+from granmix.measure.parallel import Communicator
+from granmix.measure.surface import bin_edges, bin_index
+from granmix.runs.rundir import load_run
+from granmix.runs.segments import CONTROL_DIR, Controller, Decision, saved_decision
+
+#: Streamwise bins of the flowing layer's bottom the retirement uses (as the analysis).
+BINS = 20
+#: Speed threshold factor ``f`` in ``v_th = f sqrt(g d_s)`` (as the analysis' default).
+THRESHOLD_FACTOR = 0.1
+#: At most this many id ranges per LIGGGHTS ``group`` command line.
+RANGES_PER_LINE = 200
+
+_DUMP_STEP = re.compile(r"^dump\.(\d+)\.liggghts(\.gz)?$")
+
+
+def id_ranges(ids: np.ndarray) -> list[str]:
+    """Sorted ids as LIGGGHTS ranges (``a:b`` for runs of consecutive ids).
+
+    >>> id_ranges(np.array([7, 1, 2, 3, 5]))
+    ['1:3', '5', '7']
+    """
+    ids = np.unique(np.asarray(ids, dtype=np.int64))
+    if ids.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(ids) != 1)
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks, [ids.size - 1]])
+    return [f"{ids[a]}:{ids[b]}" if b > a else f"{ids[a]}" for a, b in zip(starts, ends)]
+
+
+def group_commands(name: str, ids: np.ndarray) -> list[str]:
+    """``group NAME id ...`` lines (a group grows with every line) for ``ids``."""
+    ranges = id_ranges(ids)
+    return [f"group           {name} id {' '.join(ranges[i:i + RANGES_PER_LINE])}"
+            for i in range(0, len(ranges), RANGES_PER_LINE)]
+
+
+class RetireController(Controller):
+    """Cuts a heap run every ``run.retire.interval`` and retires its buried deposit.
+
+    Parameters
+    ----------
+    derived : mapping
+        The run's derived block with its ``retire`` settings
+        (:func:`granmix.scenes.heap.retire_settings`).
+    """
+
+    def __init__(self, derived: dict[str, Any]) -> None:
+        self.settings = dict(derived["retire"])
+        self.every = int(self.settings["every"])
+        self.dt = float(derived["dt"])
+
+    def next_end(self, start: int, steps_total: int) -> int:
+        """The next multiple of the retirement interval after ``start`` (at most ``steps_total``)."""
+        return min(steps_total, (start // self.every + 1) * self.every)
+
+    def decide(self, rundir: Path, step: int) -> Decision:
+        """Choose the retired and held particles at ``step`` and write their files."""
+        tracks, plan = _tracks_up_to(rundir, step)
+        final = tracks.final
+        retire, hold = buried(tracks, plan, depth=self.settings["depth_m"], skin=self.settings["skin_m"])
+        # the frames hold the particles retired before, put back at rest: they are gone already
+        gone = np.isin(final.ids, plan.retired.ids) if plan.retired is not None else np.zeros(final.ids.size, bool)
+        retire &= ~gone
+        hold &= ~gone
+        control = Path(rundir) / CONTROL_DIR
+        make_dirs(control)
+        dep = deposition_steps(tracks.first_seen[final.ids], tracks.last_flow[0, final.ids], tracks.steps)
+        _write_retired(control / f"retired.{step}.csv", rundir, step, final, retire, dep * self.dt, self.dt)
+        lines = _commands(retire_ids=final.ids[retire], hold_ids=final.ids[hold],
+                          held_before=_held_before(rundir, step, self.every))
+        include = f"{CONTROL_DIR}/commands.{step}.liggghts"
+        write_text_atomic(Path(rundir) / include, "\n".join(lines) + "\n")
+        record = {"retired": int(retire.sum()), "held": int(hold.sum()),
+                  "in_simulation": int(final.ids.size - gone.sum() - retire.sum())}
+        return Decision(step=step, include=include, reason="retirement", record=record)
+
+
+def buried(tracks: Tracks, plan: FramePlan, *, depth: float, skin: float) -> tuple[np.ndarray, np.ndarray]:
+    """Masks over the last frame's particles: to retire (deeper than ``depth`` m below the
+    flowing layer's bottom) and to hold (deeper than ``skin`` m, not retired); deposited only.
+
+    Parameters
+    ----------
+    tracks : Tracks
+        The frame pass up to the last dump (:func:`granmix.measure.heap_input.track_frames`).
+    plan : FramePlan
+        Its bins and thresholds (the first threshold decides what flows).
+    depth, skin : float
+        Depths below the flowing layer's bottom, m.
+    """
+    final = tracks.final
+    dep = deposition_steps(tracks.first_seen[final.ids], tracks.last_flow[0, final.ids], tracks.steps)
+    pbin = bin_index(final.x, plan.edges)
+    z_bottom = tracks.stats[-1].z_bottom[0]
+    below = np.full(final.ids.size, np.nan)
+    inside = pbin >= 0
+    below[inside] = z_bottom[pbin[inside]] - final.z[inside]
+    deposited = (dep >= 0) & np.isfinite(below)
+    retire = deposited & (below > depth)
+    hold = deposited & (below > skin) & ~retire
+    return retire, hold
+
+
+def _tracks_up_to(rundir: Path, step: int) -> tuple[Tracks, FramePlan]:
+    """The frame pass over the dumps up to ``step``; the last one must be at ``step``."""
+    files = [f for f in dump_files(rundir) if _dump_step(f) <= step]
+    if not files or _dump_step(files[-1]) != step:
+        raise AnalysisError(f"{rundir}: no dump at step {step}, where the run retires its deposit; "
+                            "run.retire.interval must be a multiple of run.dump_interval")
+    scene = load_scene(rundir)
+    v_th = THRESHOLD_FACTOR * math.sqrt(GRAVITY * scene.d_small)
+    plan = FramePlan.build(scene, bin_edges(scene.heap_length, BINS), v_th, retired=read_retired(rundir, up_to=step - 1))
+    tracks = track_frames(rundir, files, plan, scene.dt, Communicator(None))
+    assert tracks is not None  # serial: rank 0
+    return tracks, plan
+
+
+def _dump_step(path: Path) -> int:
+    match = _DUMP_STEP.match(path.name)
+    return int(match.group(1)) if match else -1
+
+
+def _held_before(rundir: Path, step: int, every: int) -> bool:
+    """Whether the segment before ``step`` held particles (its group must then be redefined)."""
+    previous = saved_decision(rundir, step - every) if step - every > 0 else None
+    return bool(previous is not None and previous.record.get("held", 0) > 0)
+
+
+def _commands(*, retire_ids: np.ndarray, hold_ids: np.ndarray, held_before: bool) -> list[str]:
+    """LIGGGHTS commands that remove the retired particles and hold the skin fixed."""
+    lines = ["# granmix: retire the buried deposit and hold the skin (granmix.measure.control)"]
+    if held_before:
+        lines.append("group           held delete")
+    if retire_ids.size:
+        lines += group_commands("retired", retire_ids)
+        lines += ["delete_atoms    group retired compress no", "group           retired delete"]
+    if hold_ids.size:
+        lines += group_commands("held", hold_ids)
+        lines += ["set             group held vx 0.0 vy 0.0 vz 0.0 omegax 0.0 omegay 0.0 omegaz 0.0",
+                  "fix             hold held freeze"]
+    return lines
+
+
+def _write_retired(path: Path, rundir: Path, step: int, final: FinalFrame, retire: np.ndarray,
+                   t_dep: np.ndarray, dt: float) -> None:
+    """``control/retired.<step>.csv``: one row per retired particle (SI units)."""
+    ids = final.ids[retire]
+    y = _column_of(rundir, step, ids, "y")
+    rows = [f"{int(i)},{int(t)},{r:.17g},{x:.17g},{yy:.17g},{z:.17g},{step * dt:.9g},{td:.9g}"
+            for i, t, r, x, yy, z, td in zip(ids, final.types[retire], final.r[retire], final.x[retire], y,
+                                             final.z[retire], t_dep[retire])]
+    write_text_atomic(path, write_retired_table(path, rows))
+
+
+def _column_of(rundir: Path, step: int, ids: np.ndarray, column: str) -> np.ndarray:
+    """One dump column of the particles ``ids`` in the dump at ``step``."""
+    files = [f for f in dump_files(rundir) if _dump_step(f) == step]
+    frame = next(iter(read_frames(files[-1:], columns=("id", column))))
+    values = dict(zip(frame["id"].astype(np.int64).tolist(), frame[column].tolist()))
+    return np.array([values[int(i)] for i in ids], dtype=float)
+
+
+def controller_for(rundir: str | Path) -> Controller | None:
+    """The controller a run directory needs (None: it runs in one piece)."""
+    _, derived = load_run(rundir)
+    if derived.get("retire"):
+        return RetireController(derived)
+    return None

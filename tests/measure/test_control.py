@@ -1,0 +1,116 @@
+"""Retiring the buried deposit: the real engine, the analysis' merge, resume and mass balance."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from granmix.measure.control import RetireController, controller_for, group_commands, id_ranges
+from granmix.measure.retired import read_retired
+from granmix.measure.deposit import analyse_run
+from granmix.measure.dumps import dump_files, read_frames
+from granmix.runs.rundir import read_run_record, render
+from granmix.runs.runner import run
+from granmix.runs.segments import Decision
+from tests.synthetic import write_frame
+
+RETIRE = {"run": {"duration": 1.2, "retire": {"interval": 0.2, "depth": 2, "skin": 1}}}
+
+
+def test_id_ranges_and_group_lines() -> None:
+    assert id_ranges(np.array([4, 2, 3, 9])) == ["2:4", "9"]
+    assert id_ranges(np.array([], dtype=int)) == []
+    lines = group_commands("g", np.arange(1, 1000, 2))  # 500 single ids
+    assert len(lines) == 3 and all(line.startswith("group           g id ") for line in lines)
+    assert sum(len(line.split()) - 3 for line in lines) == 500
+
+
+@pytest.fixture(scope="module")
+def retired_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = render("tiny", tmp_path_factory.mktemp("retire") / "run", RETIRE)
+    run(out, progress=False, controller=controller_for(out))
+    return out
+
+
+@pytest.mark.liggghts
+def test_a_retiring_run_retires_several_times_and_balances_its_mass(retired_run: Path) -> None:
+    record = read_run_record(retired_run)
+    retirements = [c for c in record["control"] if c["retired"] > 0]
+    assert len(retirements) >= 2
+    retired = read_retired(retired_run)
+    assert retired.size == sum(c["retired"] for c in record["control"])
+    assert np.unique(retired.ids).size == retired.size  # nobody is retired twice
+    # every particle fed is either still simulated or retired, exactly
+    assert record["particles"] + retired.size == record["inserted_particles"]
+    last = next(iter(read_frames(dump_files(retired_run)[-1:])))
+    assert not np.intersect1d(last["id"].astype(int), retired.ids).size
+    # a retired particle was deposited before it was retired
+    dt = json.loads((retired_run / "scene.json").read_text())["derived"]["dt"]
+    assert np.all(retired.t_deposited <= retired.step * dt + 1e-12)
+
+
+@pytest.mark.liggghts
+def test_the_analysis_of_a_retired_run_equals_that_of_the_same_particles_never_removed(
+        retired_run: Path, tmp_path: Path) -> None:
+    """Put the retired particles back, at rest where they were retired, into every later dump
+    of a copy without the retirement records: the deposit table must be the same."""
+    copy = tmp_path / "unretired"
+    shutil.copytree(retired_run, copy, ignore=shutil.ignore_patterns("control"))
+    retired = read_retired(retired_run)
+    for path in dump_files(copy):
+        frame = next(iter(read_frames([path])))
+        back = retired.step < frame.timestep
+        if not np.any(back):
+            continue
+        n = int(back.sum())
+        ids = np.concatenate([frame["id"], retired.ids[back]]).astype(int)
+        types = np.concatenate([frame["type"], retired.types[back]]).astype(int)
+        cols = {c: np.concatenate([frame[c], getattr(retired, c)[back]]) for c in ("x", "y", "z")}
+        cols.update({c: np.concatenate([frame[c], np.zeros(n)]) for c in ("vx", "vz")})
+        with path.open("w") as fh:
+            write_frame(fh, frame.timestep, ids, types, cols)
+    a = analyse_run(retired_run)
+    b = analyse_run(copy)
+    assert a is not None and b is not None
+    assert a.metrics["deposit"]["n_particles"] == b.metrics["deposit"]["n_particles"]
+    pa, pb = a.profile.to_pandas(), b.profile.to_pandas()
+    assert pa.equals(pb)
+    assert a.metrics["xbar_l"] == b.metrics["xbar_l"] and a.metrics["xbar_l_se"] == b.metrics["xbar_l_se"]
+
+
+class _Interrupted(RetireController):
+    """Stops the run (as a kill would) at its second decision."""
+
+    calls = 0
+
+    def decide(self, rundir: Path, step: int) -> Decision:
+        type(self).calls += 1
+        if type(self).calls == 2:
+            raise KeyboardInterrupt
+        return super().decide(rundir, step)
+
+
+@pytest.mark.liggghts
+def test_a_retiring_run_resumes_from_its_restart_files(retired_run: Path, tmp_path: Path) -> None:
+    out = render("tiny", tmp_path / "run", RETIRE)
+    derived = json.loads((out / "scene.json").read_text())["derived"]
+    with pytest.raises(KeyboardInterrupt):
+        run(out, progress=False, controller=_Interrupted(derived))
+    assert not (out / "run.json").exists()
+    resumed = run(out, progress=False, controller=controller_for(out))
+    whole = read_run_record(retired_run)
+    assert len(resumed["segments"]) > len(whole["segments"]) - 1
+    assert [c["retired"] for c in resumed["control"]] == [c["retired"] for c in whole["control"]]
+    assert resumed["particles"] == whole["particles"]
+
+
+def test_runner_refuses_a_retiring_scene_without_its_controller(tmp_path: Path) -> None:
+    from granmix.core.errors import SimulationError
+
+    out = render("tiny", tmp_path / "run", RETIRE)
+    with pytest.raises(SimulationError, match="retires its buried deposit"):
+        run(out, progress=False)
