@@ -11,7 +11,7 @@ STAMP := $(VENV)/.setup-stamp
 APT_PACKAGES := liggghts openmpi-bin libgl1 libegl1 libosmesa6 libxrender1
 CORES ?= 2
 
-.PHONY: setup system-packages demo test slurm-test check golden bench clean
+.PHONY: setup system-packages demo test slurm-test check golden bench bench-retire clean
 
 setup: system-packages $(STAMP)
 
@@ -48,8 +48,12 @@ check: setup
 golden: setup
 	$(BIN)/python -m tests.regenerate_golden
 
+# bench/retire.py runs 40 cm heaps for hours: `make bench-retire` runs it on its own.
 bench: setup
-	for b in bench/*.py; do $(BIN)/python $$b || exit 1; done
+	for b in $(filter-out bench/retire.py,$(wildcard bench/*.py)); do $(BIN)/python $$b || exit 1; done
+
+bench-retire: setup
+	$(BIN)/python bench/retire.py
 
 clean:
 	rm -rf $(VENV) .snakemake results runs

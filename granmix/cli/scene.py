@@ -43,9 +43,13 @@ def _run(args: argparse.Namespace) -> int:
     result = run(args.rundir, ranks=args.ranks, mpi=args.mpi, progress=not args.no_progress,
                  controller=controller_for(args.rundir))
     print(f"{args.rundir}: finished {result['steps']} steps in {result['wall_time_s']:.1f} s on {result['ranks']} rank(s)")
-    for entry in result.get("control", [])[-1:]:
-        print(f"  last retirement at step {entry['step']}: {entry.get('retired', 0)} retired, "
-              f"{entry.get('held', 0)} held, {entry.get('in_simulation', 0)} in the simulation")
+    retirements = [c for c in result.get("control", []) if "retired" in c]
+    if retirements:
+        last = retirements[-1]
+        print(f"  {sum(c['retired'] for c in retirements)} particles retired; at the last retirement (step "
+              f"{last['step']}) {last['held']} held, {last['in_simulation']} in the simulation")
+    if "stopped" in result:
+        print(f"  stopped itself at {result['stopped']['time_s']:.4g} s: {result['stopped']['reason']}")
     return 0
 
 

@@ -36,6 +36,7 @@ RESULT_COLUMNS: dict[str, str] = {
     "particles": "particles in the heap at the end of the run",
     "deposited_particles": "particles in the deposit the measurement used",
     "analysis_window_s": "simulated-time window of the deposit measured, s (start-up transient excluded)",
+    "stop": "why the run ended: 'ran to run.duration', or the reason it stopped itself (run.stop_when)",
 }
 
 
@@ -92,6 +93,7 @@ def collect(case_dirs: Sequence[str | Path]) -> "pd.DataFrame":
             "particles": run.get("particles"),
             "deposited_particles": (metrics.get("deposit") or {}).get("n_particles"),
             "analysis_window_s": f"{_number(window[0]):.4g}-{_number(window[1]):.4g}",
+            "stop": (run.get("stopped") or {}).get("reason", "ran to run.duration"),
         })
         rows.append(row)
     return pd.DataFrame(rows)

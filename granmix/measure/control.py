@@ -197,6 +197,104 @@ def _column_of(rundir: Path, step: int, ids: np.ndarray, column: str) -> np.ndar
 def controller_for(rundir: str | Path) -> Controller | None:
     """The controller a run directory needs (None: it runs in one piece)."""
     _, derived = load_run(rundir)
+    parts: list[Controller] = []
     if derived.get("retire"):
-        return RetireController(derived)
-    return None
+        parts.append(RetireController(derived))
+    if derived.get("stop_when"):
+        parts.append(StopController(derived))
+    if not parts:
+        return None
+    return parts[0] if len(parts) == 1 else Controllers(parts)
+
+
+class StopController(Controller):
+    """Checks every ``run.stop_when.check_interval`` whether the run's answer is known.
+
+    The deposit laid down so far is analysed as ``granmix analyse`` would
+    (:func:`granmix.measure.deposit.analyse_run` on the dumps up to the check); the
+    uncertainty of a decision is the jackknife standard error with ``se_floor`` added in
+    quadrature (:func:`stop_rule`).
+    """
+
+    def __init__(self, derived: dict[str, Any]) -> None:
+        self.rule = dict(derived["stop_when"])
+        self.every = int(self.rule["every"])
+
+    def next_end(self, start: int, steps_total: int) -> int:
+        """The next check after ``start`` (at most ``steps_total``)."""
+        return min(steps_total, (start // self.every + 1) * self.every)
+
+    def decide(self, rundir: Path, step: int) -> Decision:
+        """Analyse the deposit up to ``step``; stop when the rule says the answer is known."""
+        from granmix.measure.deposit import analyse_run
+
+        files = [f for f in dump_files(rundir) if _dump_step(f) <= step]
+        try:
+            result = analyse_run(rundir, require_finished=False, dumps=files)
+        except AnalysisError as err:  # nothing deposited yet, say
+            return Decision(step=step, reason=f"check: not measurable yet ({err})")
+        assert result is not None  # serial
+        m = result.metrics
+        steady = bool((m.get("selection") or {}).get("steady"))
+        label, se_used = stop_rule(m["offset"], m["xbar_l_se"], steady=steady, rule=self.rule)
+        record = {"offset": m["offset"], "xbar_l_se": m["xbar_l_se"], "se_used": se_used, "class": label,
+                  "steady": steady}
+        streak = _streak(rundir, step, self.every, label) if label != "continue" else 0
+        if label.startswith("se reached"):
+            return Decision(step=step, stop=True, reason=label, record=record)
+        if label in ("rising", "mixed", "sinking") and streak >= int(self.rule["confirm"]):
+            return Decision(step=step, stop=True, reason=f"class decided: {label} at {self.rule['z']:g} standard errors "
+                            f"on {streak} checks in a row", record=record)
+        return Decision(step=step, reason="check", record=record)
+
+
+def stop_rule(offset: float | None, se: float | None, *, steady: bool, rule: dict[str, Any]) -> tuple[str, float]:
+    """What one check says: a class, ``se reached``, or ``continue``; and the uncertainty used.
+
+    >>> stop_rule(0.10, 0.01, steady=True, rule={"z": 2, "se": None, "se_floor": 0.01})
+    ('rising', 0.01414213562373095)
+    >>> stop_rule(0.10, 0.01, steady=False, rule={"z": 2, "se": None, "se_floor": 0.01})[0]
+    'continue'
+    """
+    from granmix.core.classify import class_kind, classify_offset
+
+    if not steady or offset is None or se is None or not (math.isfinite(offset) and math.isfinite(se)):
+        return "continue", float("nan")
+    used = math.hypot(se, float(rule.get("se_floor", 0.0)))
+    if rule.get("se") is not None and se <= float(rule["se"]):
+        return f"se reached: {se:.4g} <= {float(rule['se']):g}", used
+    kind = class_kind(classify_offset(offset, used, z=float(rule["z"])))
+    return (kind if kind in ("rising", "mixed", "sinking") else "continue"), used
+
+
+def _streak(rundir: Path, step: int, every: int, label: str) -> int:
+    """How many checks in a row, ending at ``step``, gave ``label``."""
+    count, at = 1, step - every
+    while at > 0:
+        previous = saved_decision(rundir, at)
+        if previous is None or previous.record.get("class") != label:
+            break
+        count, at = count + 1, at - every
+    return count
+
+
+class Controllers(Controller):
+    """Several controllers over one run: segments end at the earliest of their ends."""
+
+    def __init__(self, parts: list[Controller]) -> None:
+        self.parts = parts
+
+    def next_end(self, start: int, steps_total: int) -> int:
+        """The earliest end any part asks for."""
+        return min(p.next_end(start, steps_total) for p in self.parts)
+
+    def decide(self, rundir: Path, step: int) -> Decision:
+        """Each part whose interval ends here decides; a stop wins, commands and records are joined."""
+        decisions = [p.decide(rundir, step) for p in self.parts if step % getattr(p, "every", 1) == 0]
+        stop = next((d for d in decisions if d.stop), None)
+        include = next((d.include for d in decisions if d.include), None)
+        record: dict[str, Any] = {}
+        for d in decisions:
+            record.update(d.record)
+        reason = stop.reason if stop else "; ".join(d.reason for d in decisions if d.reason)
+        return Decision(step=step, stop=stop is not None, reason=reason, include=include, record=record)

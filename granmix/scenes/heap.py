@@ -71,7 +71,19 @@ def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
     retire = retire_settings(scene, engine)
     if retire is not None:
         out["retire"] = retire
+    stop = stop_settings(scene, engine)
+    if stop is not None:
+        out["stop_when"] = stop
     return out
+
+
+def stop_settings(scene: Mapping[str, Any], engine: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The self-stopping rule with its check interval in steps (``every``), or None when off."""
+    block = optional_block("scene", "run.stop_when", scene)
+    if block is None:
+        return None
+    every = engine["dump_every"] * max(1, round(block["check_interval"] / engine["dump_interval"]))
+    return {**block, "every": int(every)}
 
 
 def retire_settings(scene: Mapping[str, Any], engine: Mapping[str, Any]) -> dict[str, Any] | None:

@@ -206,6 +206,28 @@ def check_scene(scene: Mapping[str, Any], *, source: str) -> None:
             stacklevel=3,
         )
     check_retire(scene, source=source)
+    check_stop_when(scene, source=source)
+
+
+def check_stop_when(scene: Mapping[str, Any], *, source: str) -> None:
+    """Checks of ``run.stop_when`` (heap scenes): the check interval against the dumps and the run."""
+    from granmix.core.schema import optional_block
+
+    run = scene["run"]
+    block = optional_block("scene", "run.stop_when", scene)
+    if block is None:
+        return
+    ratio = float(block["check_interval"]) / float(run["dump_interval"])
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        raise ConfigError(
+            f"{source}: run.stop_when.check_interval = {block['check_interval']!r} s must be a whole multiple of "
+            f"run.dump_interval = {run['dump_interval']!r} s: a check analyses the dumps written up to it"
+        )
+    if float(block["check_interval"]) >= float(run["duration"]):
+        raise ConfigError(
+            f"{source}: run.stop_when.check_interval = {block['check_interval']!r} s is not shorter than run.duration = "
+            f"{run['duration']!r} s, so the run could never stop early; shorten it or leave run.stop_when out"
+        )
 
 
 def check_retire(scene: Mapping[str, Any], *, source: str) -> None:

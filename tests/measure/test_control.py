@@ -114,3 +114,41 @@ def test_runner_refuses_a_retiring_scene_without_its_controller(tmp_path: Path) 
     out = render("tiny", tmp_path / "run", RETIRE)
     with pytest.raises(SimulationError, match="retires its buried deposit"):
         run(out, progress=False)
+
+
+def test_stop_rule_uses_the_floor_and_waits_for_a_steady_deposit() -> None:
+    from granmix.measure.control import stop_rule
+
+    rule = {"z": 2, "se": None, "se_floor": 0.01}
+    assert stop_rule(0.05, 0.005, steady=True, rule=rule)[0] == "rising"
+    assert stop_rule(0.03, 0.005, steady=True, rule=rule)[0] == "continue"  # 0.03 - 2 * 0.0112 < 0.015
+    assert stop_rule(0.03, 0.005, steady=True, rule={**rule, "se_floor": 0.0})[0] == "rising"
+    # with a floor of 0.01 at z = 2 the mixed band can never be claimed: 2 * 0.01 > 0.015
+    assert stop_rule(0.0, 0.0, steady=True, rule=rule)[0] == "continue"
+    assert stop_rule(0.0, 0.002, steady=True, rule={**rule, "se_floor": 0.005})[0] == "mixed"
+    assert stop_rule(0.5, 0.001, steady=False, rule=rule)[0] == "continue"
+    assert stop_rule(0.0, 0.004, steady=True, rule={**rule, "se": 0.005})[0].startswith("se reached")
+    assert stop_rule(None, None, steady=True, rule=rule)[0] == "continue"
+
+
+@pytest.mark.liggghts
+def test_a_run_stops_itself_once_its_class_is_decided(tmp_path: Path) -> None:
+    stop = {"check_interval": 0.2, "z": 1, "se_floor": 0.0, "confirm": 1}
+    out = render("tiny", tmp_path / "run", {"run": {"duration": 1.6, "stop_when": stop}})
+    record = run(out, progress=False, controller=controller_for(out))
+    assert record["status"] == "stopped" and record["steps"] < 64000
+    last = record["control"][-1]
+    assert record["stopped"]["reason"].startswith(f"class decided: {last['class']}")
+    assert abs(last["offset"]) - stop["z"] * last["se_used"] > 0.015
+    assert all(c["class"] == "continue" for c in record["control"][:-1])
+    metrics = analyse_run(out)
+    assert metrics is not None and metrics.metrics["frames"]["n"] == record["steps"] // 4000 + 1
+
+
+def test_a_scene_with_both_controls_gets_both(tmp_path: Path) -> None:
+    from granmix.measure.control import Controllers
+
+    out = render("tiny", tmp_path / "run", {"run": {"duration": 1.2, "retire": {"interval": 0.2},
+                                                    "stop_when": {"check_interval": 0.4}}})
+    ctl = controller_for(out)
+    assert isinstance(ctl, Controllers) and ctl.next_end(0, 48000) == 8000 and ctl.next_end(8000, 48000) == 16000

@@ -164,3 +164,22 @@ def test_compressed_dumps_after_the_run(tmp_path: Path, liggghts_exe: str) -> No
     assert names and all(n.endswith(".liggghts.gz") for n in names)
     with gzip.open(out / "post" / names[-1], "rt") as fh:
         assert fh.readline().startswith("ITEM: TIMESTEP")
+
+
+@pytest.mark.liggghts
+def test_a_run_in_segments_feeds_what_one_piece_feeds(tmp_path: Path) -> None:
+    """Across a restart LIGGGHTS continues the feed's random sequence (the insertion state
+    is in the restart file): the species of every particle fed, in id order, is that of
+    the uninterrupted run, so a resumed run does not repeat its first segment's feed."""
+    from granmix.measure.dumps import dump_files, read_frames
+    from granmix.runs.segments import every_steps
+
+    whole = render("tiny", tmp_path / "whole", {"run": {"duration": 0.5}})
+    parts = render("tiny", tmp_path / "parts", {"run": {"duration": 0.5}})
+    run(whole, progress=False)
+    record = run(parts, progress=False, controller=every_steps(8000))
+    assert len(record["segments"]) == 3
+    last = [next(iter(read_frames(dump_files(d)[-1:]))) for d in (whole, parts)]
+    types = [dict(zip(f["id"].astype(int).tolist(), f["type"].astype(int).tolist())) for f in last]
+    assert types[0] == types[1] and len(types[0]) == record["inserted_particles"]
+    assert record["inserted_particles"] == run(whole, progress=False)["inserted_particles"]

@@ -219,6 +219,53 @@ properties:
         description: Simulated time between two thermo lines (progress, NaN and lost-particle checks), s.
         exclusiveMinimum: 0
         default: 0.05
+      stop_when:
+        type: object
+        x-granmix-optional: true
+        additionalProperties: false
+        description: >
+          Let the run stop itself once its answer is known (docs/cost.md): every
+          `check_interval` of simulated time the deposit laid down so far is analysed, and
+          the run stops when its class is decided at `z` standard errors (|offset| - z se >
+          0.015 for rising or sinking, |offset| + z se <= 0.015 for mixed) at `confirm`
+          checks in a row, or its standard error is at most `se`; run.duration is the most
+          it runs, and a run that reaches it undecided says so. No decision is taken before
+          the analysis finds a steady deposit. The uncertainty used is the analysis'
+          jackknife error with `se_floor` added in quadrature: the offset wanders slowly,
+          and a rule that trusts the jackknife alone decides wrongly far more often than
+          z suggests (bench/stopping.py).
+        properties:
+          check_interval:
+            type: number
+            description: Simulated time between two checks, s; a multiple of run.dump_interval.
+            exclusiveMinimum: 0
+            default: 2
+          z:
+            type: number
+            description: Standard errors a class needs (dimensionless).
+            exclusiveMinimum: 0
+            maximum: 10
+            default: 2
+          se:
+            type: ["number", "null"]
+            description: Stop once the standard error of xbar_l is at most this (dimensionless); null for no such target.
+            exclusiveMinimum: 0
+            default: null
+          se_floor:
+            type: number
+            description: >
+              Added in quadrature to the analysis' standard error before any decision
+              (dimensionless): the floor near 0.01 that the demo heap's error stops at
+              (docs/accuracy.md).
+            minimum: 0
+            maximum: 1
+            default: 0.01
+          confirm:
+            type: integer
+            description: Checks in a row that must reach the same decision.
+            minimum: 1
+            maximum: 10
+            default: 2
       retire:
         type: object
         x-granmix-optional: true
