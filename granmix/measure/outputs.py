@@ -13,16 +13,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from granmix.core.io import write_files_atomic
-from granmix.runs.rundir import METRICS_JSON, metrics_text
+from granmix.runs.rundir import write_metrics
 
 
 def write_outputs(run_dir: str | Path, result: Any) -> list[Path]:
     """Write the outputs of a :class:`granmix.measure.deposit.RunAnalysis`; return the paths."""
     out = Path(run_dir)
-    files = [(out / "profile.csv", result.profile.to_pandas().to_csv(index=False, float_format="%.9g"))]
+    files = {"profile.csv": result.profile.to_pandas().to_csv(index=False, float_format="%.9g")}
     if result.kinematics is not None:
-        files.append((out / "kinematics.csv", result.kinematics.to_pandas().to_csv(index=False, float_format="%.9g")))
-    files.append((out / METRICS_JSON, metrics_text(result.metrics)))
-    write_files_atomic([(path, text.encode()) for path, text in files])
-    return [path for path, _ in files]
+        files["kinematics.csv"] = result.kinematics.to_pandas().to_csv(index=False, float_format="%.9g")
+    metrics = write_metrics(out, result.metrics, with_files=files)
+    return [out / name for name in files] + [metrics]

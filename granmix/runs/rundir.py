@@ -43,6 +43,7 @@ from granmix.core.io import (
     read_json,
     restate_left,
     storage_guard,
+    write_files_atomic,
     write_json_atomic,
     write_text_atomic,
 )
@@ -459,18 +460,21 @@ def read_segments(rundir: str | Path) -> list[dict[str, Any]]:
 # ----------------------------------------------------------------------------- metrics.json
 
 
-def metrics_text(metrics: Mapping[str, Any]) -> str:
-    """The text of ``metrics.json`` (numpy values made plain, NaN as null), for a group write."""
+def write_metrics(rundir: str | Path, metrics: Mapping[str, Any], *, with_files: Mapping[str, str] | None = None) -> Path:
+    """Write ``metrics.json`` (numpy values made plain, NaN as null); return its path.
+
+    ``with_files`` (name in the run directory to text, e.g. ``profile.csv``) are the
+    measurement's other outputs: all are written as one group
+    (:func:`granmix.core.io.write_files_atomic`), ``metrics.json`` last, so the
+    directory never holds a new profile beside an old metrics.json.
+    """
     import json
 
-    return json.dumps(json_ready(dict(metrics)), indent=2) + "\n"
-
-
-def write_metrics(rundir: str | Path, metrics: Mapping[str, Any]) -> Path:
-    """Write ``metrics.json`` (numpy values made plain, NaN as null); return its path."""
-    path = Path(rundir) / METRICS_JSON
-    write_text_atomic(path, metrics_text(metrics))
-    return path
+    out = Path(rundir)
+    text = json.dumps(json_ready(dict(metrics)), indent=2) + "\n"
+    group = [(out / name, body.encode()) for name, body in (with_files or {}).items()]
+    write_files_atomic([*group, (out / METRICS_JSON, text.encode())])
+    return out / METRICS_JSON
 
 
 def read_metrics(rundir: str | Path, *, missing_ok: bool = False) -> dict[str, Any]:
