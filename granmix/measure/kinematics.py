@@ -268,7 +268,7 @@ class Kinematics:
         return pd.DataFrame(cols)
 
 
-def _mean_se(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def mean_se(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean, standard error and count over axis 0, ignoring NaN (SE NaN below 2 values)."""
     ok = np.isfinite(samples)
     count = ok.sum(axis=0)
@@ -341,10 +341,10 @@ def combine_kinematics(
     both = (v_l > 0) & (v_all - v_l > 0)
     w_l = np.where(both, w_large - w_mix, np.nan)
     shear = _normal_gradient(u, n_mean)
-    c_m, c_se, _ = _mean_se(c)
-    u_m, u_se, _ = _mean_se(u)
-    g_m, g_se, _ = _mean_se(shear)
-    w_m, w_se, n_fr = _mean_se(w_l)
+    c_m, c_se, _ = mean_se(c)
+    u_m, u_se, _ = mean_se(u)
+    g_m, g_se, _ = mean_se(shear)
+    w_m, w_se, n_fr = mean_se(w_l)
     return Kinematics(
         along_edges=along_edges, normal_edges=normal_edges,
         c_l=c_m, c_l_se=c_se, u=u_m, u_se=u_se, shear_rate=g_m, shear_rate_se=g_se,

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from granmix.core.errors import AnalysisError
+from granmix.measure.kinematics import mean_se
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -69,17 +70,6 @@ def _window_stats(blocks_w: np.ndarray, blocks_g: np.ndarray, d_s: float) -> tup
         var_y = (var_w + (y * d_s) ** 2 * var_g - 2.0 * y * d_s * cov) / (g * d_s) ** 2
     y = np.where(B >= 2, y, np.nan)
     return y, np.sqrt(np.where(B >= 2, np.maximum(var_y, 0.0), np.nan))
-
-
-def _block_mean_se(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Mean, standard error and count over blocks (axis 0), ignoring NaN (SE NaN below 2 blocks)."""
-    ok = np.isfinite(a)
-    n = ok.sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        m = np.where(ok, a, 0.0).sum(axis=0) / n
-        v = (np.where(ok, a - m, 0.0) ** 2).sum(axis=0) / (n - 1)
-        se = np.sqrt(v / n)
-    return np.where(n > 0, m, np.nan), np.where(n > 1, se, np.nan), n
 
 
 def _layer_frames(
@@ -133,9 +123,9 @@ def _window_bins(
     c_b = np.stack([k.c_l[0] for k in blocks])
     g_b = np.stack([k.shear_rate[0] for k in blocks])
     w_b = np.stack([k.w_l[0] for k in blocks])
-    c_m, c_se, _ = _block_mean_se(c_b)
-    g_m, g_se, _ = _block_mean_se(g_b)
-    w_m, w_se, nb = _block_mean_se(w_b)
+    c_m, c_se, _ = mean_se(c_b)
+    g_m, g_se, _ = mean_se(g_b)
+    w_m, w_se, nb = mean_se(w_b)
     y, y_se = _window_stats(w_b, g_b, d_s)
     centres = 0.5 * (normal_edges[1:] + normal_edges[:-1])
     dcdz = np.gradient(c_m, centres) if centres.size > 1 else np.zeros_like(c_m)

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from granmix.core.errors import AnalysisError
-from granmix.measure.layer import TABLE_COLUMNS, _block_mean_se, _window_stats, measure_run, select_bins
+from granmix.measure.kinematics import mean_se as _block_mean_se
+from granmix.measure.layer import TABLE_COLUMNS, _window_stats, measure_run, select_bins
 from granmix.runs.rundir import load_run, render, write_case_record, write_run_record
 
 #: A small chute: R_d = 1.5, equal densities, 1 s of flow dumped every 0.01 s.
