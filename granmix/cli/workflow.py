@@ -24,6 +24,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("grid", metavar="GRID.yaml", help="a grid file, e.g. workflow/config/demo.yaml")
     p.add_argument("--ids", action="store_true", help="print only the case ids, one a line")
     p.add_argument("--series", help="only the cases of this series")
+    p.add_argument("--plan", action="store_true",
+                   help="print the expected core-hours per series and in all, as configured and as plain heaps "
+                        "(no retirement); a self-stopping run costs at most its run.duration")
+    p.add_argument("--retire", nargs=2, type=float, metavar=("INTERVAL", "DEPTH"),
+                   help="with --plan: also the cost if every case retired its buried deposit (run.retire)")
     p.set_defaults(func=_cases)
 
     p = subparsers.add_parser(
@@ -130,12 +135,48 @@ def _cases(args: argparse.Namespace) -> int:
         return 0
     print(f"grid {grid.name} ({grid.source}): scene {grid.scene}, {len(grid.cases)} cases, "
           f"{grid.ranks} rank(s) each, launcher {grid.mpi!r}, coefficients {grid.coefficients or 'none'}")
+    if args.plan:
+        return _plan(grid, series, args.retire)
     for s in series:
         feed = s.feed()
         print(f"series {s.name}: {len(s.cases)} cases" + (f", feed c_l = {feed:g}" if feed is not None else ""))
         for c in s.cases:
             mark = "  snapshot" if c.id in s.snapshots else ""
             print(f"  {c.id}  {c.label()}  {grid.case_dir(c.id)}{mark}")
+    return 0
+
+
+def _plan(grid: Any, series: list[Any], retire: list[float] | None) -> int:
+    """Core-hours of the grid's cases (each case once): as configured, plain, and retiring."""
+    from granmix.core.schema import deep_merge
+    from granmix.scenes.cost import estimate_cost
+
+    def hours(scene: dict[str, Any]) -> float:
+        return estimate_cost(scene, 1, scene_type=grid.scene_type).core_seconds / 3600.0
+
+    def variants(scene: dict[str, Any]) -> dict[str, float]:
+        run = {k: v for k, v in scene["run"].items() if k not in ("retire", "stop_when")}
+        out = {"as configured": hours(scene), "plain": hours({**scene, "run": run})}
+        if retire is not None:
+            out["retiring"] = hours(deep_merge({**scene, "run": run},
+                                               {"run": {"retire": {"interval": retire[0], "depth": retire[1]}}}))
+        return out
+
+    seen: set[str] = set()
+    totals: dict[str, float] = {}
+    for s in series:
+        sums: dict[str, float] = {}
+        for c in s.cases:
+            if c.id in seen:
+                continue
+            seen.add(c.id)
+            for k, v in variants(c.scene).items():
+                sums[k] = sums.get(k, 0.0) + v
+        for k, v in sums.items():
+            totals[k] = totals.get(k, 0.0) + v
+        print(f"series {s.name}: " + ", ".join(f"{k} {v:.1f} core-h" for k, v in sums.items()))
+    print(f"all {len(seen)} cases: " + ", ".join(f"{k} {v:.1f} core-h" for k, v in totals.items())
+          + " (5e6 particle-steps per core-second, granmix.scenes.cost; a self-stopping case costs at most this)")
     return 0
 
 

@@ -132,19 +132,52 @@ def expected_particles(scene: Mapping[str, Any]) -> int:
     return int(round(solid * (c_l / v_l + (1.0 - c_l) / v_s)))
 
 
+#: Depth of the flowing layer a retiring heap keeps, in large diameters, for the cost
+#: estimate (physics brief §4: about 5 d_l; docs/cost.md compares it with the 40 cm runs).
+FLOW_LAYER_DEPTH_D_L = 5.0
+
+
 def work(scene: Mapping[str, Any]) -> Work:
-    """Expected work of a heap run: the heap fills linearly, so on average it holds
-    half its final particles: ``particles * steps / 2`` particle-steps.
+    """Expected work of a heap run, particle-steps.
+
+    A plain heap fills linearly, so on average it holds half its final particles:
+    ``particles * steps / 2``. A heap that retires its buried deposit (``run.retire``)
+    keeps at most the particles of a layer ``FLOW_LAYER_DEPTH_D_L + depth`` large diameters
+    deep over the heap's width and gap, ``n_cap``; fed at ``n_dot`` particles per second
+    it reaches them at ``t_cap = n_cap / n_dot`` and holds them from then on.
 
     >>> w = work(load_scene("demo"))
     >>> 5000 < w.particles < 12000, w.steps
     (True, 100000)
+    >>> paper = load_scene("paper", {"run": {"duration": 16}})
+    >>> kept = load_scene("paper", {"run": {"duration": 16, "retire": {"interval": 1, "depth": 4}}})
+    >>> round(work(paper).particle_steps / work(kept).particle_steps, 2)
+    1.78
     """
     con, run = scene["contacts"], scene["run"]
     dt = float(con["t_c"]) / int(run["steps_per_collision"])
     steps = int(math.ceil(float(run["duration"]) / dt - 1e-9))
     particles = expected_particles(scene)
-    return Work(particles=particles, steps=steps, particle_steps=0.5 * particles * steps)
+    retire = optional_block("scene", "run.retire", scene)
+    if retire is None or retire["interval"] is None or particles == 0:
+        return Work(particles=particles, steps=steps, particle_steps=0.5 * particles * steps)
+    n_cap = kept_particles(scene, float(retire["depth"]))
+    if n_cap >= particles:
+        return Work(particles=particles, steps=steps, particle_steps=0.5 * particles * steps)
+    s_cap = steps * n_cap / particles  # the step at which the kept layer is full
+    return Work(particles=int(round(n_cap)), steps=steps,
+                particle_steps=0.5 * n_cap * s_cap + n_cap * (steps - s_cap))
+
+
+def kept_particles(scene: Mapping[str, Any], depth: float) -> float:
+    """Particles in a layer ``FLOW_LAYER_DEPTH_D_L + depth`` large diameters deep over the heap."""
+    sp, geo, feed = scene["species"], scene["geometry"], scene["feed"]
+    d_s = float(sp["d_s"])
+    d_l = float(sp["R_d"]) * d_s
+    c_l = float(feed["c_l"])
+    v_s, v_l = math.pi / 6.0 * d_s**3, math.pi / 6.0 * d_l**3
+    layer = (FLOW_LAYER_DEPTH_D_L + depth) * d_l * float(geo["width"]) * float(geo["gap"]) * float(feed["packing_fraction"])
+    return layer * (c_l / v_l + (1.0 - c_l) / v_s)
 
 
 #: The bounded heap as a scene type.

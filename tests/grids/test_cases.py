@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -258,3 +259,17 @@ def test_shipped_coefficient_set_by_name() -> None:
     assert g.coefficients == str(shipped[0])
     assert g.coefficient_files() == [str(shipped[0])]
     assert g.coefficient_option().startswith("--coefficients ")
+
+
+def test_cases_plan_prints_core_hours_as_configured_plain_and_retiring(capsys: pytest.CaptureFixture[str]) -> None:
+    from granmix.scenes.cost import estimate_cost
+
+    assert main(["cases", str(CONFIGS / "paper.yaml"), "--plan", "--retire", "1", "4"]) == 0
+    out = capsys.readouterr().out
+    total = re.search(r"all 62 cases: as configured ([\d.]+) core-h, plain ([\d.]+) core-h, retiring ([\d.]+) core-h", out)
+    assert total is not None
+    configured, plain, retiring = map(float, total.groups())
+    grid = load_grid(CONFIGS / "paper.yaml")
+    expected = sum(estimate_cost(c.scene).core_seconds for c in grid.cases.values()) / 3600.0
+    assert plain == pytest.approx(expected, abs=0.06) and configured == plain
+    assert 0 < retiring < plain
