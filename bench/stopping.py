@@ -2,8 +2,8 @@
 
     python bench/stopping.py [--sequences 300] [--seed 1]
 
-A heap run that stops itself (the cost issue's ``run.stop_when``) would check after
-every few dumps whether its class is decided, ``|offset| - z se > 0.015`` (rising or
+A heap run that stops itself (``run.stop_when``, docs/cost.md) checks after every few
+dumps whether its class is decided, ``|offset| - z se > 0.015`` (rising or
 sinking) or ``|offset| + z se <= 0.015`` (mixed), with the analysis' own uncertainty: the
 delete-one-block jackknife over 8 time blocks of the steady deposit
 (:func:`granmix.measure.centroid.jackknife_centroid`, called here on synthetic deposit
@@ -16,9 +16,11 @@ up to frame 80; the first decision ends it. Printed for each rule: the fraction 
 sequences decided wrongly (a class other than the truth's) and undecided at the end.
 
 The rules compared: the jackknife uncertainty as it is; the same with the decision
-required at two successive checks; and that with the uncertainty enlarged by an
-integrated-autocorrelation-time estimate (Sokal's automatic window) and a floor added
-in quadrature. Nothing here is timed; the figures are error rates.
+required at two successive checks; that with a floor of 0.01 added in quadrature (the
+rule ``run.stop_when`` uses by default, :func:`granmix.measure.control.stop_rule`); and,
+for comparison, that with the jackknife error first enlarged by an
+integrated-autocorrelation-time estimate (Sokal's automatic window). Nothing here is
+timed; the figures are error rates.
 """
 
 from __future__ import annotations
@@ -70,7 +72,7 @@ def sokal_se(x: np.ndarray, c: float = 5.0) -> float:
     return float(np.sqrt(var * max(tau, 1.0) / n))
 
 
-def decide(offsets: np.ndarray, *, confirm: int, floor: float | None) -> str:
+def decide(offsets: np.ndarray, *, confirm: int, floor: float | None, tau: bool = False) -> str:
     """The class a self-stopping run would report for one sequence of frame offsets."""
     v_large, v_all = volumes(offsets)
     streak, count = None, 0
@@ -80,9 +82,12 @@ def decide(offsets: np.ndarray, *, confirm: int, floor: float | None) -> str:
         r = jackknife_centroid(np.array([v_large[g].sum(0) for g in groups]),
                                np.array([v_all[g].sum(0) for g in groups]), CENTRES, 1.0)
         se = r["xbar_l_se"]
-        if floor is not None:
-            se = float(np.hypot(max(se, sokal_se(offsets[TRANSIENT:n])), floor))
-        kind = class_kind(classify_offset(r["xbar_l"] - 0.5, se))
+        if tau:
+            se = max(se, sokal_se(offsets[TRANSIENT:n]))
+        if floor is not None:  # as granmix.measure.control.stop_rule
+            kind = class_kind(classify_offset(r["xbar_l"] - 0.5, float(np.hypot(se, floor))))
+        else:
+            kind = class_kind(classify_offset(r["xbar_l"] - 0.5, se))
         if kind in ("rising", "mixed", "sinking"):
             count = count + 1 if streak == kind else 1
             streak = kind
@@ -102,12 +107,13 @@ def truth(mu: float) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sequences", type=int, default=300)
+    ap.add_argument("--sequences", type=int, default=200)
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     rules = {"jackknife": dict(confirm=1, floor=None), "jackknife, 2 checks": dict(confirm=2, floor=None),
-             "tau-corrected + floor 0.01, 2 checks": dict(confirm=2, floor=0.01)}
+             "+ floor 0.01, 2 checks (stop_when default)": dict(confirm=2, floor=0.01),
+             "tau-corrected + floor 0.01, 2 checks": dict(confirm=2, floor=0.01, tau=True)}
     print(f"{args.sequences} sequences per cell; wrong = decided class differs from the truth's")
     for phi in (0.0, 0.5, 0.8, 0.9):
         for name, rule in rules.items():
@@ -117,7 +123,7 @@ def main() -> None:
                 wrong = sum(g not in ("undecided", truth(mu)) for g in got) / len(got)
                 undecided = sum(g == "undecided" for g in got) / len(got)
                 cells.append(f"mu {mu:+.2f}: wrong {wrong:5.1%}, undecided {undecided:4.0%}")
-            print(f"phi {phi:.1f} | {name:38s} | " + " | ".join(cells))
+            print(f"phi {phi:.1f} | {name:44s} | " + " | ".join(cells))
 
 
 if __name__ == "__main__":

@@ -135,6 +135,8 @@ def _cases(args: argparse.Namespace) -> int:
         return 0
     print(f"grid {grid.name} ({grid.source}): scene {grid.scene}, {len(grid.cases)} cases, "
           f"{grid.ranks} rank(s) each, launcher {grid.mpi!r}, coefficients {grid.coefficients or 'none'}")
+    if args.retire is not None and not args.plan:
+        raise ConfigError("--retire INTERVAL DEPTH only changes what --plan prints; give --plan too")
     if args.plan:
         return _plan(grid, series, args.retire)
     for s in series:

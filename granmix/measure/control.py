@@ -109,6 +109,18 @@ class RetireController(Controller):
         return Decision(step=step, include=include, reason="retirement", record=record)
 
 
+    def carry(self, rundir: Path, step: int) -> str | None:
+        """At a segment end where no retirement falls (another controller cut the run): the
+        commands that hold the skin again (fixes are not in restart files; groups are)."""
+        last = saved_decision(rundir, step - step % self.every) if step >= self.every else None
+        if last is None or last.record.get("held", 0) == 0:
+            return None
+        include = f"{CONTROL_DIR}/commands.{step}.liggghts"
+        write_text_atomic(Path(rundir) / include, "# granmix: hold the skin again (granmix.measure.control)\n"
+                                                  "fix             hold held freeze\n")
+        return include
+
+
 def buried(tracks: Tracks, plan: FramePlan, *, depth: float, skin: float) -> tuple[np.ndarray, np.ndarray]:
     """Masks over the last frame's particles: to retire (deeper than ``depth`` m below the
     flowing layer's bottom) and to hold (deeper than ``skin`` m, not retired); deposited only.
@@ -155,7 +167,7 @@ def _dump_step(path: Path) -> int:
 
 
 def _held_before(rundir: Path, step: int, every: int) -> bool:
-    """Whether the segment before ``step`` held particles (its group must then be redefined)."""
+    """Whether the last retirement before ``step`` held particles (its group must then be redefined)."""
     previous = saved_decision(rundir, step - every) if step - every > 0 else None
     return bool(previous is not None and previous.record.get("held", 0) > 0)
 
@@ -261,8 +273,8 @@ def stop_rule(offset: float | None, se: float | None, *, steady: bool, rule: dic
     if not steady or offset is None or se is None or not (math.isfinite(offset) and math.isfinite(se)):
         return "continue", float("nan")
     used = math.hypot(se, float(rule.get("se_floor", 0.0)))
-    if rule.get("se") is not None and se <= float(rule["se"]):
-        return f"se reached: {se:.4g} <= {float(rule['se']):g}", used
+    if rule.get("se") is not None and used <= float(rule["se"]):
+        return f"se reached: {used:.4g} <= {float(rule['se']):g}", used
     kind = class_kind(classify_offset(offset, used, z=float(rule["z"])))
     return (kind if kind in ("rising", "mixed", "sinking") else "continue"), used
 
@@ -289,12 +301,25 @@ class Controllers(Controller):
         return min(p.next_end(start, steps_total) for p in self.parts)
 
     def decide(self, rundir: Path, step: int) -> Decision:
-        """Each part whose interval ends here decides; a stop wins, commands and records are joined."""
-        decisions = [p.decide(rundir, step) for p in self.parts if step % getattr(p, "every", 1) == 0]
+        """Each part whose interval ends here decides, stopping parts first: a stop wins and
+        the parts after it do not act (nothing is retired at the step a run stops); a part
+        that is not due here may carry commands over (the held skin's freeze)."""
+        decisions: list[Decision] = []
+        includes: list[str] = []
+        for part in sorted(self.parts, key=lambda p: not isinstance(p, StopController)):
+            if step % int(getattr(part, "every", 1)) == 0:
+                d = part.decide(rundir, step)
+                decisions.append(d)
+                if d.include:
+                    includes.append(d.include)
+                if d.stop:
+                    break
+            elif (carry := getattr(part, "carry", None)) is not None and (inc := carry(rundir, step)):
+                includes.append(inc)
         stop = next((d for d in decisions if d.stop), None)
-        include = next((d.include for d in decisions if d.include), None)
         record: dict[str, Any] = {}
         for d in decisions:
             record.update(d.record)
         reason = stop.reason if stop else "; ".join(d.reason for d in decisions if d.reason)
-        return Decision(step=step, stop=stop is not None, reason=reason, include=include, record=record)
+        return Decision(step=step, stop=stop is not None, reason=reason,
+                        include=None if stop else next(iter(includes), None), record=record)

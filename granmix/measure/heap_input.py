@@ -178,8 +178,8 @@ class FramePlan:
             Kinematics bins along the surface (over the heap length) and normal to it
             (one large diameter each, from the surface down); None: no kinematics.
         retired : RetiredParticles, optional
-            Particles the run retired, put back at rest into every frame from their
-            retirement on.
+            Particles the run retired, put back at rest into every frame after their
+            retirement.
 
         Returns
         -------

@@ -3,7 +3,7 @@
 A heap that retires its buried deposit (``run.retire``, :mod:`granmix.measure.control`)
 removes deep deposited particles from the simulation and records them here. Their place
 and their deposition are final, so the analysis puts them back, at rest where they were
-retired, into every dump from their retirement on (:class:`RetiredParticles`): a retired
+retired, into every dump after their retirement (:class:`RetiredParticles`): a retired
 run is then measured exactly as the same particles never removed would be.
 """
 

@@ -91,18 +91,20 @@ def _mpi_env() -> dict[str, str]:
     return env
 
 
-def newest_complete_restart(rundir: Path) -> tuple[int, Path] | None:
+def newest_complete_restart(rundir: Path, *, segments_only: bool = False) -> tuple[int, Path] | None:
     """The newest restart file known to be complete, or None.
 
     A periodic restart (``restart.<step>.bin``) is complete once the log has passed its
     step (LIGGGHTS writes it before the thermo line of that step); a segment's restart
     (``segment.<step>.bin``, :mod:`granmix.runs.segments`) once the log says
-    ``granmix segment end <step>``, which the engine prints after writing it.
+    ``granmix segment end <step>``, which the engine prints after writing it. A run in
+    segments resumes from segment restarts only (``segments_only``), so every decision
+    falls on a step its controller chose.
     """
     restarts = []
     for path in (rundir / "restart").glob("*.bin"):
         match = _RESTART.match(path.name)
-        if match:
+        if match and (match.group(1) == "segment" or not segments_only):
             restarts.append((int(match.group(2)), match.group(1) == "segment", path))
     if not restarts:
         return None
@@ -280,13 +282,15 @@ def run(
     decisions: list[Decision] = []
     seg: LogMonitor | None = None
     while True:
-        start, restart = _restart_point(out)
+        start, restart = _restart_point(out, segmented=controller is not None)
         plan: dict[str, Any] | None = None
         if controller is not None:
+            if start >= total:  # the last segment had ended: nothing is left to decide
+                break
             decision = decided(out, controller, start) if start > 0 else None
             if decision is not None:
                 decisions.append(decision)
-            if start >= total or (decision is not None and decision.stop):
+            if decision is not None and decision.stop:
                 break
             plan = {"end_step": controller.next_end(start, total), "include": decision.include if decision else None}
         seg = _segment(out, scene, derived, (start, restart), plan, ranks, mpi, liggghts, progress, segments)
@@ -295,9 +299,9 @@ def run(
     return _finish_run(out, scene, derived, seg, segments, ranks, decisions)
 
 
-def _restart_point(out: Path) -> tuple[int, Path | None]:
+def _restart_point(out: Path, *, segmented: bool) -> tuple[int, Path | None]:
     """The step the next segment starts at and its restart file (0 and None: a fresh start)."""
-    resume = newest_complete_restart(out)
+    resume = newest_complete_restart(out, segments_only=segmented)
     return (0, None) if resume is None else (resume[0], resume[1])
 
 

@@ -142,9 +142,10 @@ def work(scene: Mapping[str, Any]) -> Work:
 
     A plain heap fills linearly, so on average it holds half its final particles:
     ``particles * steps / 2``. A heap that retires its buried deposit (``run.retire``)
-    keeps at most the particles of a layer ``FLOW_LAYER_DEPTH_D_L + depth`` large diameters
-    deep over the heap's width and gap, ``n_cap``; fed at ``n_dot`` particles per second
-    it reaches them at ``t_cap = n_cap / n_dot`` and holds them from then on.
+    keeps the particles of a layer ``FLOW_LAYER_DEPTH_D_L + depth`` large diameters deep
+    over the heap's width and gap, plus on average half an interval's feed, ``n_cap``;
+    fed at ``n_dot`` particles per second it reaches them at ``t_cap = n_cap / n_dot`` and
+    holds about as many from then on.
 
     >>> w = work(load_scene("demo"))
     >>> 5000 < w.particles < 12000, w.steps
@@ -152,7 +153,7 @@ def work(scene: Mapping[str, Any]) -> Work:
     >>> paper = load_scene("paper", {"run": {"duration": 16}})
     >>> kept = load_scene("paper", {"run": {"duration": 16, "retire": {"interval": 1, "depth": 4}}})
     >>> round(work(paper).particle_steps / work(kept).particle_steps, 2)
-    1.78
+    1.66
     """
     con, run = scene["contacts"], scene["run"]
     dt = float(con["t_c"]) / int(run["steps_per_collision"])
@@ -161,7 +162,8 @@ def work(scene: Mapping[str, Any]) -> Work:
     retire = optional_block("scene", "run.retire", scene)
     if retire is None or retire["interval"] is None or particles == 0:
         return Work(particles=particles, steps=steps, particle_steps=0.5 * particles * steps)
-    n_cap = kept_particles(scene, float(retire["depth"]))
+    # between two retirements the feed adds to the kept layer: half an interval's feed on average
+    n_cap = kept_particles(scene, float(retire["depth"])) + 0.5 * particles * float(retire["interval"]) / float(run["duration"])
     if n_cap >= particles:
         return Work(particles=particles, steps=steps, particle_steps=0.5 * particles * steps)
     s_cap = steps * n_cap / particles  # the step at which the kept layer is full

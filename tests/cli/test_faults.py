@@ -1,4 +1,4 @@
-"""Storage faults end in one paragraph and exit code 3, never in a traceback (issue 12, defect 3).
+"""Storage faults end in one paragraph and exit code 3, never in a traceback.
 
 A read-only directory (a bind mount remounted ``ro``: as root, chmod stops nothing) and
 a full disk (a small tmpfs, filled) for ``render``, ``run``, ``analyse``, ``case``,

@@ -1,4 +1,4 @@
-"""Every file granmix writes goes through granmix.core.io (issue 12: the fault layer).
+"""Every file granmix writes goes through granmix.core.io.
 
 core.io writes atomically and turns a refusal of the file system into a StorageError
 naming the path, the operation and what is left on disk; a write beside it would do

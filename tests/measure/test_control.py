@@ -127,7 +127,9 @@ def test_stop_rule_uses_the_floor_and_waits_for_a_steady_deposit() -> None:
     assert stop_rule(0.0, 0.0, steady=True, rule=rule)[0] == "continue"
     assert stop_rule(0.0, 0.002, steady=True, rule={**rule, "se_floor": 0.005})[0] == "mixed"
     assert stop_rule(0.5, 0.001, steady=False, rule=rule)[0] == "continue"
-    assert stop_rule(0.0, 0.004, steady=True, rule={**rule, "se": 0.005})[0].startswith("se reached")
+    # the se target is met by the uncertainty the rule uses, floor included
+    assert stop_rule(0.0, 0.004, steady=True, rule={**rule, "se": 0.005})[0] == "continue"
+    assert stop_rule(0.0, 0.004, steady=True, rule={**rule, "se": 0.005, "se_floor": 0.0})[0].startswith("se reached")
     assert stop_rule(None, None, steady=True, rule=rule)[0] == "continue"
 
 
@@ -152,3 +154,42 @@ def test_a_scene_with_both_controls_gets_both(tmp_path: Path) -> None:
                                                     "stop_when": {"check_interval": 0.4}}})
     ctl = controller_for(out)
     assert isinstance(ctl, Controllers) and ctl.next_end(0, 48000) == 8000 and ctl.next_end(8000, 48000) == 16000
+
+
+def test_a_run_in_segments_resumes_only_from_segment_restarts(tmp_path: Path) -> None:
+    from granmix.runs.runner import newest_complete_restart
+
+    (tmp_path / "restart").mkdir()
+    for name in ("segment.8000.bin", "restart.12000.bin"):
+        (tmp_path / "restart" / name).write_bytes(b"x")
+    (tmp_path / "log.liggghts").write_text("granmix segment end 8000\n  12000 100 0.1 1.0\n")
+    assert newest_complete_restart(tmp_path)[0] == 12000
+    assert newest_complete_restart(tmp_path, segments_only=True)[0] == 8000
+
+
+class _Fixed:
+    """A stand-in controller: acts every ``every`` steps, stopping or including as told."""
+
+    def __init__(self, every: int, *, stop: bool = False, include: str | None = None) -> None:
+        self.every, self.stop, self.include, self.calls = every, stop, include, 0
+
+    def next_end(self, start: int, steps_total: int) -> int:
+        return min(steps_total, (start // self.every + 1) * self.every)
+
+    def decide(self, rundir: Path, step: int) -> Decision:
+        self.calls += 1
+        return Decision(step=step, stop=self.stop, include=self.include, reason="fixed")
+
+
+def test_a_stop_wins_and_nothing_else_acts_at_that_step(tmp_path: Path) -> None:
+    from granmix.measure.control import Controllers, StopController
+
+    class _Stop(_Fixed, StopController):  # counted as a stopping part
+        pass
+
+    retire = _Fixed(10, include="control/commands.10.liggghts")
+    stop = _Stop.__new__(_Stop)
+    _Fixed.__init__(stop, 10, stop=True)
+    both = Controllers([retire, stop])
+    decision = both.decide(tmp_path, 10)
+    assert decision.stop and decision.include is None and retire.calls == 0

@@ -1,4 +1,4 @@
-"""Property-based tests: generated corrupt dump sequences are refused clearly (issue 12).
+"""Property-based tests: generated corrupt dump sequences are refused clearly.
 
 A valid synthetic run laid out as the engine's (:func:`tests.synthetic.rising_heap_run`
 with ``engine_layout``: 9 dump files, a frame every 5000 steps from step 0 to 40000,

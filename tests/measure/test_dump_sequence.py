@@ -1,4 +1,4 @@
-"""The dump sequence is checked, not trusted (issue 12, defect 1 and the dump half of 8).
+"""The dump sequence is checked, not trusted.
 
 A frame that the run must have dumped (every ``dump_every`` steps up to run.json's
 ``steps``) and that is missing or empty, or frames out of order, are refused naming

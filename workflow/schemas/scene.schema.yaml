@@ -274,7 +274,7 @@ properties:
           Retire the buried deposit (docs/cost.md): every `interval` of simulated time the
           run stops, the particles that are deposited (slow since their deposition, by the
           analysis' criterion) and deeper than `depth` large diameters below the local bottom
-          of the flowing layer are written to retire/ and removed from the simulation, and
+          of the flowing layer are written to control/retired.<step>.csv and removed from the simulation, and
           the deposited particles between `skin` and `depth` large diameters below it are
           held fixed (fix freeze), so the flowing layer still runs over a granular bed. The
           analysis merges the retired particles back into the deposit. Off when the block is
