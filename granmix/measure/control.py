@@ -12,7 +12,9 @@ removed from the simulation; deposited particles between ``skin`` and ``depth`` 
 rough granular bed. The analysis puts the retired particles back, at rest, into every dump from their
 retirement on (:mod:`granmix.measure.retired`), so a retiring run is measured like any other.
 
-Bins without a flowing layer in the last dump retire and hold nothing.
+In a bin without a flowing layer in the newest dump (a heap's flow is intermittent) the
+bottom is the free surface less the median depth of the bins that had one
+(:func:`layer_bottom`).
 """
 
 from __future__ import annotations
@@ -137,7 +139,7 @@ def buried(tracks: Tracks, plan: FramePlan, *, depth: float, skin: float) -> tup
     final = tracks.final
     dep = deposition_steps(tracks.first_seen[final.ids], tracks.last_flow[0, final.ids], tracks.steps)
     pbin = bin_index(final.x, plan.edges)
-    z_bottom = tracks.stats[-1].z_bottom[0]
+    z_bottom = layer_bottom(tracks.stats[-1].z_surface, tracks.stats[-1].z_bottom[0])
     below = np.full(final.ids.size, np.nan)
     inside = pbin >= 0
     below[inside] = z_bottom[pbin[inside]] - final.z[inside]
@@ -145,6 +147,25 @@ def buried(tracks: Tracks, plan: FramePlan, *, depth: float, skin: float) -> tup
     retire = deposited & (below > depth)
     hold = deposited & (below > skin) & ~retire
     return retire, hold
+
+
+def layer_bottom(z_surface: np.ndarray, z_bottom: np.ndarray) -> np.ndarray:
+    """The flowing layer's bottom per bin, m, where the newest dump caught no flow estimated
+    from the surface and the median depth of the bins that had one.
+
+    A 40 cm heap flows intermittently: in the dump of a retirement many bins can be at rest
+    (13 of 20 at 12 s in the source study's heap). Their buried deposit is still buried;
+    measuring it from the free surface less the typical depth keeps the retirement going
+    there. Bins without a surface stay NaN (nothing retired or held there).
+
+    >>> layer_bottom(np.array([0.10, 0.12, np.nan]), np.array([0.08, np.nan, np.nan])).round(3).tolist()
+    [0.08, 0.1, nan]
+    """
+    depth = z_surface - z_bottom
+    known = np.isfinite(depth)
+    if not known.any():
+        return np.full_like(z_surface, np.nan)
+    return np.where(np.isfinite(z_bottom), z_bottom, z_surface - float(np.median(depth[known])))
 
 
 def _tracks_up_to(rundir: Path, step: int) -> tuple[Tracks, FramePlan]:
