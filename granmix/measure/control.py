@@ -114,8 +114,7 @@ class RetireController(Controller):
     def carry(self, rundir: Path, step: int) -> str | None:
         """At a segment end where no retirement falls (another controller cut the run): the
         commands that hold the skin again (fixes are not in restart files; groups are)."""
-        last = saved_decision(rundir, step - step % self.every) if step >= self.every else None
-        if last is None or last.record.get("held", 0) == 0:
+        if not _held_before(rundir, step - step % self.every + self.every, self.every):
             return None
         include = f"{CONTROL_DIR}/commands.{step}.liggghts"
         write_text_atomic(Path(rundir) / include, "# granmix: hold the skin again (granmix.measure.control)\n"
@@ -188,23 +187,24 @@ def _dump_step(path: Path) -> int:
 
 
 def _held_before(rundir: Path, step: int, every: int) -> bool:
-    """Whether the last retirement before ``step`` held particles (its group must then be redefined)."""
-    previous = saved_decision(rundir, step - every) if step - every > 0 else None
-    return bool(previous is not None and previous.record.get("held", 0) > 0)
+    """Whether a retirement before ``step`` held particles (the restart file then has the group)."""
+    return any(saved_decision(rundir, s) is not None and saved_decision(rundir, s).record.get("held", 0) > 0  # type: ignore[union-attr]
+               for s in range(every, step, every))
 
 
 def _commands(*, retire_ids: np.ndarray, hold_ids: np.ndarray, held_before: bool) -> list[str]:
     """LIGGGHTS commands that remove the retired particles and hold the skin fixed."""
+    # A held particle stays held until it is retired: releasing one could let it fall into
+    # the space a retired particle left (the held skin is the lid over the retired deposit).
     lines = ["# granmix: retire the buried deposit and hold the skin (granmix.measure.control)"]
-    if held_before:
-        lines.append("group           held delete")
     if retire_ids.size:
         lines += group_commands("retired", retire_ids)
         lines += ["delete_atoms    group retired compress no", "group           retired delete"]
     if hold_ids.size:
         lines += group_commands("held", hold_ids)
-        lines += ["set             group held vx 0.0 vy 0.0 vz 0.0 omegax 0.0 omegay 0.0 omegaz 0.0",
-                  "fix             hold held freeze"]
+        lines += ["set             group held vx 0.0 vy 0.0 vz 0.0 omegax 0.0 omegay 0.0 omegaz 0.0"]
+    if hold_ids.size or held_before:
+        lines.append("fix             hold held freeze")
     return lines
 
 

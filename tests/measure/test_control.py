@@ -79,7 +79,7 @@ def test_the_analysis_of_a_retired_run_equals_that_of_the_same_particles_never_r
     assert a.metrics["deposit"]["n_particles"] == b.metrics["deposit"]["n_particles"]
     pa, pb = a.profile.to_pandas(), b.profile.to_pandas()
     assert pa.equals(pb)
-    assert a.metrics["xbar_l"] == b.metrics["xbar_l"] and a.metrics["xbar_l_se"] == b.metrics["xbar_l_se"]
+    np.testing.assert_equal([a.metrics["xbar_l"], a.metrics["xbar_l_se"]], [b.metrics["xbar_l"], b.metrics["xbar_l_se"]])
 
 
 class _Interrupted(RetireController):
