@@ -36,7 +36,7 @@ import numpy as np
 _THERMO = re.compile(r"^\s*(\d+)\s+(\d+)\s+(\S+)\s+(\S+)\s*$")
 _SEGMENT = re.compile(r"^# granmix run: .* \(from step (\d+)\)")
 CSV_COLUMNS = ("R_d", "R_rho", "c_l", "mode", "duration_s", "cpu_s", "particles_end", "xbar_l", "xbar_l_se",
-               "delta_m", "surface_speed_m_s", "retired", "cpu_source")
+               "delta_m", "surface_speed_m_s", "retired", "particle_steps", "engine_s", "cpu_source")
 
 
 def granmix(*args: str) -> list[str]:
@@ -88,22 +88,42 @@ def cpu_of(d: Path) -> tuple[float, str]:
 
 
 def cost_curve(d: Path) -> np.ndarray:
-    """(simulated time s, particles in the simulation, cumulative engine wall time s) per thermo line."""
+    """(simulated time s, particles in the simulation, cumulative engine wall time s) per thermo line.
+
+    Each engine process restarts its clock; a process that resumes from step ``S`` is
+    charged from the time the run had spent to reach ``S``, so work repeated after a kill
+    is not counted twice.
+    """
     dt = json.loads((d / "scene.json").read_text())["derived"]["dt"]
-    rows, offset, last_cpu = [], 0.0, 0.0
+    rows: list[tuple[float, int, float]] = []
+    offset = 0.0
     for line in (d / "log.liggghts").read_text(errors="replace").splitlines():
-        if _SEGMENT.match(line):
-            offset += last_cpu
-            last_cpu = 0.0
+        seg = _SEGMENT.match(line)
+        if seg:
+            start = int(seg.group(1)) * dt
+            rows = [r for r in rows if r[0] <= start + 1e-12]
+            offset = rows[-1][2] if rows else 0.0
             continue
         m = _THERMO.match(line)
         if m:
-            last_cpu = float(m.group(4))
-            rows.append((int(m.group(1)) * dt, int(m.group(2)), offset + last_cpu))
-    data = np.array(rows, dtype=float)
-    # a resumed segment repeats steps it had done: keep the last record of each time
-    _, keep = np.unique(data[::-1, 0], return_index=True)
-    return data[::-1][keep]
+            t = int(m.group(1)) * dt
+            if rows and t <= rows[-1][0]:  # the setup thermo line of a resumed process repeats its start
+                continue
+            rows.append((t, int(m.group(2)), offset + float(m.group(4))))
+    return np.array(rows, dtype=float)
+
+
+def particle_steps(curve: np.ndarray, dt: float) -> float:
+    """Particle-steps of a run: the particles in the simulation summed over its steps (trapezoid rule)."""
+    t, n = curve[:, 0], curve[:, 1]
+    return float(np.sum(0.5 * (n[1:] + n[:-1]) * np.diff(t)) / dt)
+
+
+def _work_curve(curve: np.ndarray) -> np.ndarray:
+    """The curve with its third column replaced by the particle-seconds done so far."""
+    t, n = curve[:, 0], curve[:, 1]
+    done = np.concatenate([[0.0], np.cumsum(0.5 * (n[1:] + n[:-1]) * np.diff(t))])
+    return np.column_stack([t, n, done])
 
 
 def projected(curve: np.ndarray, until: float, *, levels_off: bool) -> float:
@@ -187,19 +207,26 @@ def main() -> None:
                          "cpu_s": round(cpu, 1), "cpu_source": source, **fig})
             curve = cost_curve(d)
             curves.append(curve)
+            dt = json.loads((d / "scene.json").read_text())["derived"]["dt"]
+            rows[-1].update(particle_steps=f"{particle_steps(curve, dt):.4g}", engine_s=round(float(curve[-1, 2]), 1))
             print(f"R_rho = {R_rho:g} {mode:6s}: {cpu:8.0f} CPU s ({source}); {fig['particles_end']} particles at the end"
                   f" ({fig['retired']} retired); xbar_l = {fig['xbar_l']:.4f} +- {fig['xbar_l_se']:.4f}; "
                   f"delta = {fig['delta_m']}, surface speed = {fig['surface_speed_m_s']}")
         write_rows(args.csv, rows)
         _write_curves(args.curves, R_rho, args.R_d, args.c_l, curves)
         at_end = rows[0]["cpu_s"] / rows[1]["cpu_s"]  # type: ignore[operator]
+        work = float(rows[0]["particle_steps"]) / float(rows[1]["particle_steps"])  # type: ignore[arg-type]
         proj = projected(curves[0], args.project, levels_off=False) / projected(curves[1], args.project, levels_off=True)
-        ratios.append((R_rho, at_end, proj))
+        work_curves = [_work_curve(c) for c in curves]
+        proj_work = (projected(work_curves[0], args.project, levels_off=False)
+                     / projected(work_curves[1], args.project, levels_off=True))
+        ratios.append((R_rho, at_end, proj, work, proj_work))
         z = abs(rows[0]["xbar_l"] - rows[1]["xbar_l"]) / np.hypot(rows[0]["xbar_l_se"], rows[1]["xbar_l_se"])  # type: ignore[operator]
         print(f"R_rho = {R_rho:g}: xbar_l plain - retire = {z:.2f} combined standard errors")
-    for R_rho, at_end, proj in ratios:
-        print(f"ratio plain / retire at R_rho = {R_rho:g}: {at_end:.2f}x CPU at {args.duration:g} s, "
-              f"{proj:.2f}x engine time projected to {args.project:g} s")
+    for R_rho, at_end, proj, work, proj_work in ratios:
+        print(f"ratio plain / retire at R_rho = {R_rho:g}: {at_end:.2f}x CPU and {work:.2f}x particle-steps at "
+              f"{args.duration:g} s; projected to {args.project:g} s: {proj:.2f}x engine time, "
+              f"{proj_work:.2f}x particle-steps")
 
 
 def _write_curves(path: Path, R_rho: float, R_d: float, c_l: float, curves: list[np.ndarray]) -> None:
