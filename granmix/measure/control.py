@@ -36,7 +36,7 @@ from granmix.measure.retired import read_retired, write_retired_table
 from granmix.measure.parallel import Communicator
 from granmix.measure.surface import bin_edges, bin_index
 from granmix.runs.rundir import load_run
-from granmix.runs.segments import CONTROL_DIR, Controller, Decision, saved_decision
+from granmix.runs.segments import CONTROL_DIR, Controller, Decision, saved_decision, saved_decisions
 
 #: Streamwise bins of the flowing layer's bottom the retirement uses (as the analysis).
 BINS = 20
@@ -103,7 +103,7 @@ class RetireController(Controller):
         dep = deposition_steps(tracks.first_seen[final.ids], tracks.last_flow[0, final.ids], tracks.steps)
         _write_retired(control / f"retired.{step}.csv", rundir, step, final, retire, dep * self.dt, self.dt)
         lines = _commands(retire_ids=final.ids[retire], hold_ids=final.ids[hold],
-                          held_before=_held_before(rundir, step, self.every))
+                          held_before=_held_before(rundir, step))
         include = f"{CONTROL_DIR}/commands.{step}.liggghts"
         write_text_atomic(Path(rundir) / include, "\n".join(lines) + "\n")
         record = {"retired": int(retire.sum()), "held": int(hold.sum()),
@@ -114,7 +114,7 @@ class RetireController(Controller):
     def carry(self, rundir: Path, step: int) -> str | None:
         """At a segment end where no retirement falls (another controller cut the run): the
         commands that hold the skin again (fixes are not in restart files; groups are)."""
-        if not _held_before(rundir, step - step % self.every + self.every, self.every):
+        if not _held_before(rundir, step):
             return None
         include = f"{CONTROL_DIR}/commands.{step}.liggghts"
         write_text_atomic(Path(rundir) / include, "# granmix: hold the skin again (granmix.measure.control)\n"
@@ -186,10 +186,9 @@ def _dump_step(path: Path) -> int:
     return int(match.group(1)) if match else -1
 
 
-def _held_before(rundir: Path, step: int, every: int) -> bool:
+def _held_before(rundir: Path, step: int) -> bool:
     """Whether a retirement before ``step`` held particles (the restart file then has the group)."""
-    return any(saved_decision(rundir, s) is not None and saved_decision(rundir, s).record.get("held", 0) > 0  # type: ignore[union-attr]
-               for s in range(every, step, every))
+    return any(d.step < step and d.record.get("held", 0) > 0 for d in saved_decisions(rundir))
 
 
 def _commands(*, retire_ids: np.ndarray, hold_ids: np.ndarray, held_before: bool) -> list[str]:
