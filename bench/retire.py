@@ -2,6 +2,7 @@
 
     python bench/retire.py [--R-rho 1 3] [--duration 16] [--width 0.4] [--workdir runs/cost]
                            [--interval 1] [--depth 6] [--skin 3] [--csv docs/cost/retire.csv]
+                           [--modes plain retire]
 
 For each density ratio the plain and the retiring run of the same scene (the ``paper``
 heap by default, ``R_d = 1.5``, feed ``c_l = 0.1``, same seed) run at the same time, one
@@ -63,7 +64,7 @@ def run_side_by_side(dirs: list[Path]) -> dict[Path, float]:
     """Run the unfinished directories at the same time (one rank each); CPU seconds of each."""
     procs = {}
     for d in dirs:
-        if (d / "run.json").exists():
+        if (d / "run.json").exists() or (d / "bench-run.out").exists() and _running(d):
             continue
         log = (d / "bench-run.out").open("w")
         procs[d] = subprocess.Popen(granmix("run", str(d), "--ranks", "1", "--mpi", "mpiexec --bind-to none",
@@ -76,6 +77,12 @@ def run_side_by_side(dirs: list[Path]) -> dict[Path, float]:
         cpu[d] = usage.ru_utime + usage.ru_stime
         (d / "bench-cpu.json").write_text(json.dumps({"cpu_s": cpu[d], "measured": time.time()}))
     return cpu
+
+
+def _running(d: Path) -> bool:
+    """Whether another bench process is running this directory now (its engine log still grows)."""
+    log = d / "log.liggghts"
+    return log.exists() and time.time() - log.stat().st_mtime < 120
 
 
 def cpu_of(d: Path) -> tuple[float, str]:
@@ -190,6 +197,9 @@ def main() -> None:
     ap.add_argument("--csv", type=Path, default=Path("docs/cost/retire.csv"))
     ap.add_argument("--curves", type=Path, default=Path("docs/cost/curves.csv"))
     ap.add_argument("--project", type=float, default=40.0, help="duration to project the ratio to, s")
+    ap.add_argument("--modes", nargs="+", choices=("plain", "retire"), default=["plain", "retire"],
+                    help="which runs of each pair this process starts (split a study over cores: "
+                         "one process per mode); a pair is reported once both runs are finished")
     args = ap.parse_args()
     tag = f"k{args.depth:g}-s{args.skin:g}-T{args.interval:g}"
     ratios = []
@@ -198,7 +208,10 @@ def main() -> None:
         plain, retire = args.workdir / f"plain-{base}", args.workdir / f"retire-{tag}-{base}"
         render(plain, R_rho, args, retire=False)
         render(retire, R_rho, args, retire=True)
-        run_side_by_side([plain, retire])
+        run_side_by_side([d for mode, d in (("plain", plain), ("retire", retire)) if mode in args.modes])
+        if not all((d / "run.json").exists() for d in (plain, retire)):
+            print(f"R_rho = {R_rho:g}: the pair is not finished yet; reported once both runs are")
+            continue
         rows, curves = [], []
         for mode, d in (("plain", plain), ("retire", retire)):
             cpu, source = cpu_of(d)
