@@ -7,6 +7,8 @@
     granmix accuracy run STUDY.yaml [RUN ...]     # simulate + measure, one run after the other
     granmix accuracy report STUDY.yaml [-o DIR]   # table, figures, chosen defaults
 
+Every subcommand takes ``-w/--workdir DIR`` (default ``results``): the run directories are
+``DIR/<study>/runs/<id>``. ``--root`` is its former name, kept as a deprecated alias.
 The workflow target ``snakemake accuracy`` calls the same subcommands, one job per run.
 """
 
@@ -14,6 +16,8 @@ from __future__ import annotations
 
 import argparse
 from typing import Any
+
+from granmix.cli.common import add_liggghts_option, add_workdir_option, liggghts_executable
 
 __all__ = ["register"]
 
@@ -35,7 +39,8 @@ def register(subparsers: Any) -> None:
             q.add_argument("run_id", metavar="RUN", help="a run id (see `granmix accuracy plan`)")
         elif runs == "many":
             q.add_argument("run_ids", metavar="RUN", nargs="*", help="run ids (default: every run)")
-        q.add_argument("--root", default="results", help="results directory (default results)")
+        add_workdir_option(q, default="results", old="--root",
+                           help_text="directory the study's run directories are written under, as DIR/<study>/runs/<id>")
         return q
 
     add("plan", "list the study's runs, the axes each belongs to and an estimate of their cost", None)
@@ -44,12 +49,13 @@ def register(subparsers: Any) -> None:
                        ("run", "simulate and measure runs one after the other")):
         q = add(name, text, "one" if name == "simulate" else "many")
         q.add_argument("--ranks", type=int, default=None, help="MPI ranks (default: the study's)")
-        q.add_argument("--mpi", default=None, help="MPI launcher (default: the study's)")
+        q.add_argument("--mpi", default=None, metavar="LAUNCHER", help="MPI launcher (default: the study file's mpi)")
+        add_liggghts_option(q)
     m = add("measure", "analyse a finished run (and, for a reference run, each end time); write accuracy.json", "one")
     m.add_argument("--allow-unfinished", action="store_true",
                    help="measure a run stopped before its end as far as its dumps go (the record says so)")
     r = add("report", "write the table, one figure per axis and the chosen defaults; print the table", None)
-    r.add_argument("-o", "--output", default=None, help="output directory (default ROOT/<study>)")
+    r.add_argument("-o", "--output", default=None, metavar="DIR", help="output directory (default WORKDIR/<study>)")
     p.set_defaults(func=run)
 
 
@@ -74,27 +80,29 @@ def run(args: argparse.Namespace) -> int:
     from granmix.studies.accuracy.runs import simulate, write_run_dir
 
     if args.action == "render":
-        out = write_run_dir(study.run(args.run_id), study.run_dir(args.run_id, args.root))
+        out = write_run_dir(study.run(args.run_id), study.run_dir(args.run_id, args.workdir))
         print(out)
         return 0
     if args.action == "simulate":
-        info = simulate(study, args.run_id, root=args.root, ranks=args.ranks, mpi=args.mpi)
+        info = simulate(study, args.run_id, root=args.workdir, ranks=args.ranks, mpi=args.mpi,
+                        liggghts=liggghts_executable(args.liggghts))
         print(f"{args.run_id}: {info['simulated_time_s']:g} s simulated in {info['wall_time_s']:.0f} s "
               f"on {info['ranks']} rank(s), {info['particles']} particles")
         return 0
     if args.action == "measure":
-        rec = measure_run(study, args.run_id, root=args.root, allow_unfinished=args.allow_unfinished)
+        rec = measure_run(study, args.run_id, root=args.workdir, allow_unfinished=args.allow_unfinished)
         _print_record(rec)
         return 0
     if args.action == "run":
         ids = args.run_ids or [r.id for r in study.runs]
         for rid in ids:
-            simulate(study, rid, root=args.root, ranks=args.ranks, mpi=args.mpi)
-            _print_record(measure_run(study, rid, root=args.root))
+            simulate(study, rid, root=args.workdir, ranks=args.ranks, mpi=args.mpi,
+                     liggghts=liggghts_executable(args.liggghts))
+            _print_record(measure_run(study, rid, root=args.workdir))
         return 0
     from granmix.studies.accuracy.report import report
 
-    summary = report(study, root=args.root, outdir=args.output)
+    summary = report(study, root=args.workdir, outdir=args.output)
     print(summary["markdown"])
     print()
     _print_defaults(summary)

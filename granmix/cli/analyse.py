@@ -1,7 +1,7 @@
 """``granmix analyse RUN_DIR``: measure a run's deposit -> metrics.json, profile.csv.
 
-Runs serially, or under ``mpirun -n K`` with the frames shared among the ranks; only
-rank 0 writes.  Outputs are written atomically (``*.in_progress``, then renamed).
+Runs serially, or under MPI (``mpiexec -n K granmix analyse ...``) with the frames shared
+among the ranks; only rank 0 writes.  Outputs are written atomically (``*.in_progress``, then renamed).
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ def register(subparsers: Any) -> None:
         help="measure a run's deposit: xbar_l with uncertainty, profile, flowing layer",
         description=("Read a run directory's dumps and write RUN_DIR/metrics.json and "
                      "RUN_DIR/profile.csv (and kinematics.csv with --kinematics). "
-                     "Under mpirun the frames are shared among ranks; the result is the serial one."),
+                     "Under MPI (mpiexec -n K granmix analyse ...) the frames are shared among ranks; "
+                     "the result is the serial one."),
     )
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run directory (docs/run-directory.md)")
     p.add_argument("--bins", type=int, default=20, help="streamwise bins P over [0, L] (default 20)")
@@ -46,7 +47,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--allow-missing-frames", action="store_true",
                    help="measure the frames present when some the run must have dumped are missing or empty "
                         "(refused by default); metrics.json lists them under frames.missing")
-    p.add_argument("--serial", action="store_true", help="do not use MPI even under mpirun")
+    p.add_argument("--serial", action="store_true", help="do not use MPI even when started by an MPI launcher")
     p.set_defaults(func=run)
 
 

@@ -7,6 +7,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from granmix.cli.common import add_liggghts_option, add_mpi_option, add_workdir_option, liggghts_executable, mpi_launcher
+
 
 def _shard(text: str) -> tuple[int, int]:
     from granmix.core.errors import ConfigError
@@ -23,8 +25,9 @@ def _run(args: argparse.Namespace) -> int:
     from granmix.studies.calibration.runs import run_cases
 
     cfg = load_calibration(args.config)
-    res = run_cases(cfg, args.workdir, mpi=args.mpi, progress=False, log=sys.stdout, shard=_shard(args.shard),
-                    only=args.case or None)
+    res = run_cases(cfg, args.workdir, mpi=mpi_launcher(args.mpi, int(cfg["ranks"])),
+                    liggghts=liggghts_executable(args.liggghts), progress=False, log=sys.stdout,
+                    shard=_shard(args.shard), only=args.case or None)
     total = sum(r["wall_time_s"] for r in res)
     print(f"{len(res)} chute runs finished in {args.workdir} ({total:.0f} s of wall time recorded)")
     return 0
@@ -106,10 +109,11 @@ def register(subparsers: Any) -> None:
 
     q = sub.add_parser("run", help="render and run every chute of a calibration grid (finished runs are skipped, stopped ones resume)")
     q.add_argument("config", help="calibration YAML (workflow/schemas/calibration.schema.yaml)")
-    q.add_argument("-w", "--workdir", required=True, help="directory for the run directories, one per case id")
+    add_workdir_option(q, required=True, help_text="directory of the run directories, one per case id")
     q.add_argument("--shard", default="0/1", help="K/N: run only every N-th case starting at K (default 0/1: all)")
     q.add_argument("--case", action="append", default=[], metavar="ID", help="run only this case id (repeatable)")
-    q.add_argument("--mpi", default=None, help="MPI launcher (default: none for 1 rank, else $GRANMIX_MPI or mpirun)")
+    add_mpi_option(q)
+    add_liggghts_option(q)
     q.set_defaults(func=_run)
 
     q = sub.add_parser("plan", help="list the cases of a calibration and the time they take at a given throughput")
@@ -122,7 +126,7 @@ def register(subparsers: Any) -> None:
 
     q = sub.add_parser("measure", help="per-bin c_l, shear rate and w_l of every finished run into one CSV table")
     q.add_argument("config", help="calibration YAML")
-    q.add_argument("-w", "--workdir", required=True, help="the directory given to `calibrate run`")
+    add_workdir_option(q, required=True, help_text="the directory given to `calibrate run`")
     q.add_argument("-o", "--output", required=True, help="CSV table of bins to write")
     q.add_argument("--costs", default=None, help="also write the per-run wall time and size to this CSV")
     q.set_defaults(func=_measure)

@@ -1,4 +1,8 @@
-"""``granmix design``, ``granmix predict`` and ``granmix plot``: the segregation model on the command line."""
+"""``granmix design`` and ``granmix predict``: the segregation model on the command line.
+
+The model's figures are drawn by ``granmix figure`` (:mod:`granmix.cli.figure`), which
+uses the geometry options and the notes of validity defined here.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from granmix.cli.common import add_coefficients_option, load_coefficients_option
 from granmix.core.errors import ConfigError, ValidityRangeWarning
 
 #: Thickness of the flowing layer in units of d_l when none is given (physics brief §4).
@@ -16,7 +21,7 @@ DELTA_OVER_D_L = 5.0
 
 
 def register(subparsers: Any) -> None:
-    """Add the ``design``, ``predict`` and ``plot`` commands."""
+    """Add the ``design`` and ``predict`` commands."""
     p = subparsers.add_parser(
         "design",
         help="invert the segregation model: the R_d, R_rho or c_l that keeps a mixture mixed",
@@ -29,10 +34,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--R-d", type=float, help="size ratio d_l/d_s (>= 1)")
     p.add_argument("--R-rho", type=float, help="density ratio rho_l/rho_s (> 0)")
     p.add_argument("--c-l", type=float, help="large-particle volume concentration of the feed, in [0, 1]")
-    _coefficient_option(p)
+    add_coefficients_option(p)
     p.add_argument("--range", nargs=2, type=float, metavar=("MIN", "MAX"),
                    help="interval of the ratio searched (default: the coefficient set's validity range)")
-    _geometry_options(p, scene_default=None)
+    geometry_options(p, scene_default=None)
     p.set_defaults(func=_design)
 
     p = subparsers.add_parser(
@@ -43,66 +48,34 @@ def register(subparsers: Any) -> None:
     p.add_argument("--R-d", type=float, help="size ratio d_l/d_s (default: the scene's)")
     p.add_argument("--R-rho", type=float, help="density ratio rho_l/rho_s (default: the scene's)")
     p.add_argument("--c-l", type=float, help="feed volume concentration of large particles (default: the scene's)")
-    _coefficient_option(p)
-    _geometry_options(p, scene_default="demo")
+    add_coefficients_option(p)
+    geometry_options(p, scene_default="demo")
     p.add_argument("--nx", type=int, default=None, help="implicit steps along the heap (default: the solver's)")
     p.add_argument("--nz", type=int, default=None, help="finite volumes across the flowing layer (default: the solver's)")
     p.add_argument("-o", "--output", help="write the 20-bin profile as CSV (x_m, x_over_L, c_l) to this file")
     p.set_defaults(func=_predict)
 
-    p = subparsers.add_parser("plot", help="model figures: equilibrium map, predicted offset map")
-    plots = p.add_subparsers(dest="figure", required=True, metavar="FIGURE")
-    e = plots.add_parser("equilibrium-map", help="iso-c_l,eq curves in the (R_rho, R_d) plane")
-    _coefficient_option(e)
-    _plane_options(e)
-    e.add_argument("-o", "--output", required=True, help="figure file (.png or .pdf)")
-    e.set_defaults(func=_plot_equilibrium)
-    o = plots.add_parser("offset-map", help="predicted (or given) xbar_l - 0.5 in the (R_rho, R_d) plane")
-    _coefficient_option(o)
-    _plane_options(o)
-    o.add_argument("--c-l", type=float, help="feed concentration of the map (default: the scene's)")
-    o.add_argument("--n-R-rho", type=int, default=12, help="grid points along R_rho of a predicted map (default 12)")
-    o.add_argument("--n-R-d", type=int, default=9, help="grid points along R_d of a predicted map (default 9)")
-    o.add_argument("--points", help="CSV of measured points (columns R_rho, R_d, offset[, class]) to draw instead of the prediction")
-    _geometry_options(o, scene_default="demo")
-    o.add_argument("-o", "--output", required=True, help="figure file (.png or .pdf)")
-    o.set_defaults(func=_plot_offset)
-
 
 # ------------------------------------------------------------------------ options
 
 
-def _coefficient_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--coefficients", metavar="FILE",
-                   help="coefficient set (YAML, docs/coefficients.md); granmix ships none until one is calibrated")
-
-
-def _geometry_options(p: argparse.ArgumentParser, scene_default: str | None) -> None:
+def geometry_options(p: argparse.ArgumentParser, scene_default: str | None, what: str = "") -> None:
+    """``--scene``, ``--L``, ``--d-s``, ``--q``, ``--delta``: the heap a prediction is made for."""
+    of = f" {what}" if what else ""
     p.add_argument("--scene", default=scene_default,
-                   help="scene preset or YAML giving L (geometry.width), d_s and q" + (f" (default {scene_default})" if scene_default else ""))
+                   help=f"scene preset or YAML giving L (geometry.width), d_s and q{of}"
+                        + (f" (default {scene_default})" if scene_default else ""))
     p.add_argument("--L", type=float, help="heap length, m (overrides the scene)")
     p.add_argument("--d-s", type=float, help="small-particle diameter, m (overrides the scene)")
     p.add_argument("--q", type=float, help="2D feed rate, m^2/s (overrides the scene; it cancels from the model)")
     p.add_argument("--delta", type=float, help=f"flowing-layer thickness, m (default {DELTA_OVER_D_L:g} d_l)")
 
 
-def _plane_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--R-rho-range", nargs=2, type=float, metavar=("MIN", "MAX"), help="R_rho axis (default: validity range)")
-    p.add_argument("--R-d-range", nargs=2, type=float, metavar=("MIN", "MAX"), help="R_d axis (default: validity range)")
-
-
 def _load(args: argparse.Namespace) -> Any:
-    from granmix.model.coefficients import load_coefficients
-
-    if not args.coefficients:
-        raise ConfigError(
-            f"granmix {args.command}: --coefficients FILE is required; granmix ships no coefficient set until "
-            "one is calibrated (see docs/coefficients.md for the format)"
-        )
-    return load_coefficients(args.coefficients)
+    return load_coefficients_option(args.coefficients)
 
 
-def _geometry(args: argparse.Namespace, R_d: float | None) -> dict[str, Any] | None:
+def geometry(args: argparse.Namespace, R_d: float | None) -> dict[str, Any] | None:
     """L, d_s, q, delta and the scene (or None when no geometry is available)."""
     scene = None
     if args.scene:
@@ -125,11 +98,12 @@ def _geometry(args: argparse.Namespace, R_d: float | None) -> dict[str, Any] | N
         delta, delta_note = None, ""
     for name, value in (("L", L), ("d-s", d_s), ("q", q), ("delta", delta)):
         if value is not None and not (np.isfinite(value) and value > 0):
-            raise ConfigError(f"granmix {args.command}: --{name} must be a positive length/rate; got {value!r}")
+            raise ConfigError(f"--{name} must be a positive length/rate; got {value!r}")
     return {"L": L, "d_s": d_s, "q": q, "delta": delta, "delta_note": delta_note, "scene": scene}
 
 
-def _with_notes(func: Callable[[], Any]) -> tuple[Any, list[str]]:
+def with_notes(func: Callable[[], Any]) -> tuple[Any, list[str]]:
+    """Call ``func``; return its result and the distinct validity-range warnings it raised."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ValidityRangeWarning)
         out = func()
@@ -137,7 +111,8 @@ def _with_notes(func: Callable[[], Any]) -> tuple[Any, list[str]]:
     return out, notes
 
 
-def _print_notes(notes: list[str]) -> None:
+def print_notes(notes: list[str]) -> None:
+    """Print each note as ``note: ...``."""
     for n in notes:
         print(f"note: {n}")
 
@@ -151,14 +126,14 @@ def _design(args: argparse.Namespace) -> int:
     given = [k for k in ("R_d", "R_rho", "c_l") if getattr(args, k) is not None]
     if len(given) != 2:
         raise ConfigError(
-            "granmix design: give exactly two of --R-d, --R-rho, --c-l "
+            "give exactly two of --R-d, --R-rho, --c-l "
             f"(got {', '.join('--' + g.replace('_', '-') for g in given) or 'none'})"
         )
     cs = _load(args)
     search = tuple(args.range) if args.range else None
     print(f"coefficients: {cs.name} ({cs.origin}); validity {cs.validity.describe()}")
     if set(given) == {"R_d", "R_rho"}:
-        eq, notes = _with_notes(lambda: design.equilibrium_for(args.R_d, args.R_rho, cs))
+        eq, notes = with_notes(lambda: design.equilibrium_for(args.R_d, args.R_rho, cs))
         print(f"R_d = {args.R_d:g}, R_rho = {args.R_rho:g}: C_1 = {eq.C_1:.6g}, C_2 = {eq.C_2:.6g}")
         if eq.pair_class == "bidirectional":
             print(f"c_l,eq = {eq.c_eq:.6f}  (bidirectional)")
@@ -169,29 +144,29 @@ def _design(args: argparse.Namespace) -> int:
             print("no segregation at any c_l (C_1 = C_2 = 0)")
         else:
             print(f"no equilibrium in (0, 1) (-C_1/C_2 = {eq.ratio:.4g}): uni-directional, large particles always {eq.pair_class}")
-        _print_notes(notes)
+        print_notes(notes)
         return 0
     if set(given) == {"R_rho", "c_l"}:
-        inv, notes = _with_notes(lambda: design.size_ratio_for(args.R_rho, args.c_l, cs, search=search))
+        inv, notes = with_notes(lambda: design.size_ratio_for(args.R_rho, args.c_l, cs, search=search))
     else:
-        inv, notes = _with_notes(lambda: design.density_ratio_for(args.R_d, args.c_l, cs, search=search))
+        inv, notes = with_notes(lambda: design.density_ratio_for(args.R_d, args.c_l, cs, search=search))
     fixed = ", ".join(f"{k} = {v:g}" for k, v in inv.fixed.items())
     rng = inv.search_range
     print(f"{inv.quantity} with c_l,eq = c_l for {fixed}, searched over [{rng[0]:g}, {rng[1]:g}]:")
     if inv.solutions.size == 0:
         print(f"no solution: {inv.reason}")
-        _print_notes(notes)
+        print_notes(notes)
         return 0
     for k, (value, orient) in enumerate(zip(inv.solutions, inv.orientation)):
         print(f"  solution {k + 1}: {inv.quantity} = {value:.6f}  ({orient})")
     rd_list = inv.solutions if inv.quantity == "R_d" else np.full(inv.solutions.size, args.R_d)
     rr_list = inv.solutions if inv.quantity == "R_rho" else np.full(inv.solutions.size, args.R_rho)
     for rd, rr in zip(rd_list, rr_list):
-        geo = _geometry(args, float(rd))
+        geo = geometry(args, float(rd))
         if geo is None:
             print("  robustness band: give --scene NAME or --L and --d-s to predict it with the continuum model")
             break
-        band, more = _with_notes(
+        band, more = with_notes(
             lambda: design.robustness_band(float(rd), float(rr), args.c_l, cs, L=geo["L"], delta=geo["delta"], d_s=geo["d_s"])
         )
         notes += more
@@ -203,7 +178,7 @@ def _design(args: argparse.Namespace) -> int:
                 f"  robustness band at R_d = {rd:.4f}, R_rho = {rr:.4f} ({where}): |xbar_l - 0.5| <= {band.band:g} "
                 f"for c_l in [{band.c_low:.4f}, {band.c_high:.4f}] (drift -{band.drift_down:.4f} / +{band.drift_up:.4f})"
             )
-    _print_notes(sorted(set(notes)))
+    print_notes(sorted(set(notes)))
     return 0
 
 
@@ -220,12 +195,12 @@ def _predict(args: argparse.Namespace) -> int:
     R_rho = args.R_rho if args.R_rho is not None else (float(scene["species"]["R_rho"]) if scene else None)
     c_l = args.c_l if args.c_l is not None else (float(scene["feed"]["c_l"]) if scene else None)
     if R_d is None or R_rho is None or c_l is None:
-        raise ConfigError("granmix predict: give --R-d, --R-rho and --c-l, or a --scene that sets them")
-    geo = _geometry(args, R_d)
+        raise ConfigError("give --R-d, --R-rho and --c-l, or a --scene that sets them")
+    geo = geometry(args, R_d)
     if geo is None or geo["delta"] is None:
-        raise ConfigError("granmix predict: give --scene NAME, or --L and --d-s (and optionally --q, --delta)")
+        raise ConfigError("give --scene NAME, or --L and --d-s (and optionally --q, --delta)")
     grid = {"nx": int(args.nx or continuum.DEFAULT_NX), "nz": int(args.nz or continuum.DEFAULT_NZ)}
-    sol, notes = _with_notes(
+    sol, notes = with_notes(
         lambda: continuum.solve_heap(R_d, R_rho, c_l, cs, L=geo["L"], delta=geo["delta"], d_s=geo["d_s"], q=geo["q"],
                                      nx=grid["nx"], nz=grid["nz"])
     )
@@ -248,7 +223,7 @@ def _predict(args: argparse.Namespace) -> int:
     if args.output:
         _write_bins_csv(args.output, sol.bin_centres, geo["L"], sol.c_bins[0])
         print(f"wrote {args.output}")
-    _print_notes(notes)
+    print_notes(notes)
     return 0
 
 
@@ -257,79 +232,3 @@ def _write_bins_csv(path: str, centres: np.ndarray, L: float, c: np.ndarray) -> 
 
     lines = ["x_m,x_over_L,c_l"] + [f"{x:.6g},{x / L:.6g},{v:.9g}" for x, v in zip(centres, c)]
     write_text_atomic(path, "\n".join(lines) + "\n")
-
-
-# ------------------------------------------------------------------------ plot
-
-
-def _plot_equilibrium(args: argparse.Namespace) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from granmix.figures import plots
-
-    cs = _load(args)
-    ax, notes = _with_notes(lambda: plots.equilibrium_map(cs, R_rho_range=_rng(args.R_rho_range), R_d_range=_rng(args.R_d_range)))
-    out = plots.save_figure(ax, args.output)
-    print(f"wrote {out}")
-    _print_notes(notes)
-    return 0
-
-
-def _rng(v: list[float] | None) -> tuple[float, float] | None:
-    return None if v is None else (float(v[0]), float(v[1]))
-
-
-def _plot_offset(args: argparse.Namespace) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from granmix.model import continuum
-    from granmix.figures import plots
-
-    cs = _load(args) if (args.coefficients or not args.points) else None
-    if args.points:
-        import pandas as pd
-
-        try:
-            table = pd.read_csv(args.points)
-        except (OSError, ValueError) as err:
-            raise ConfigError(f"{args.points}: cannot read the points CSV ({err})") from err
-        missing = {"R_rho", "R_d", "offset"} - set(table.columns)
-        if missing:
-            raise ConfigError(f"{args.points}: missing column(s) {sorted(missing)}; need R_rho, R_d, offset[, class]")
-        c_feed = args.c_l
-        ax = plots.offset_map(table["R_rho"].to_numpy(), table["R_d"].to_numpy(), table["offset"].to_numpy(),
-                              classes=table["class"].to_numpy() if "class" in table.columns else None,
-                              coefficients=cs, c_feed=c_feed,
-                              title=f"measured offset, $c_l = {c_feed:g}$" if c_feed is not None else "measured offset")
-        out = plots.save_figure(ax, args.output)
-        print(f"wrote {out}")
-        return 0
-    geo = _geometry(args, None)
-    if geo is None:
-        raise ConfigError("granmix plot offset-map: give --scene NAME, or --L and --d-s")
-    if cs is None:  # pragma: no cover - _load raises first
-        raise ConfigError("granmix plot offset-map: --coefficients FILE is required for a predicted map")
-    c_feed = args.c_l if args.c_l is not None else (float(geo["scene"]["feed"]["c_l"]) if geo["scene"] else None)
-    if c_feed is None:
-        raise ConfigError("granmix plot offset-map: give --c-l")
-    from granmix.model.design import DEFAULT_R_D_RANGE, DEFAULT_R_RHO_RANGE
-
-    rr_rng: tuple[float, float] = _rng(args.R_rho_range) or (cs.validity.R_rho if np.all(np.isfinite(cs.validity.R_rho)) and cs.validity.R_rho[0] > 0 else DEFAULT_R_RHO_RANGE)
-    rd_rng: tuple[float, float] = _rng(args.R_d_range) or (cs.validity.R_d if np.all(np.isfinite(cs.validity.R_d)) else DEFAULT_R_D_RANGE)
-    if args.n_R_rho < 2 or args.n_R_d < 2:
-        raise ConfigError("granmix plot offset-map: --n-R-rho and --n-R-d must be >= 2")
-    RR, RD = np.meshgrid(np.geomspace(*rr_rng, args.n_R_rho), np.linspace(*rd_rng, args.n_R_d))
-    delta = geo["delta"] if args.delta is not None else DELTA_OVER_D_L * RD.ravel() * geo["d_s"]
-    sol, notes = _with_notes(
-        lambda: continuum.solve_heap(RD.ravel(), RR.ravel(), c_feed, cs, L=geo["L"], delta=delta, d_s=geo["d_s"], q=geo["q"])
-    )
-    off = sol.offset.reshape(RR.shape)
-    dnote = f"delta = {args.delta:g} m" if args.delta is not None else rf"$\delta = {DELTA_OVER_D_L:g} d_l$"
-    ax = plots.offset_map(RR, RD, off, coefficients=cs, c_feed=c_feed,
-                          title=f"predicted offset, $c_l = {c_feed:g}$, $L = {geo['L']:g}$ m, {dnote}")
-    out = plots.save_figure(ax, args.output)
-    print(f"wrote {out} ({RR.size} continuum solutions)")
-    _print_notes(notes)
-    return 0

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from granmix.cli.common import add_liggghts_option, add_mpi_option, liggghts_executable, mpi_launcher
+
 
 def _parse_set(items: list[str]) -> dict[str, Any]:
     """Turn ``["species.R_d=2", ...]`` into a nested override mapping.
@@ -40,9 +42,10 @@ def _run(args: argparse.Namespace) -> int:
     from granmix.measure.control import controller_for
     from granmix.runs.runner import run
 
-    result = run(args.rundir, ranks=args.ranks, mpi=args.mpi, progress=not args.no_progress,
-                 controller=controller_for(args.rundir))
-    print(f"{args.rundir}: finished {result['steps']} steps in {result['wall_time_s']:.1f} s on {result['ranks']} rank(s)")
+    result = run(args.run_dir, ranks=args.ranks, mpi=mpi_launcher(args.mpi, args.ranks),
+                 liggghts=liggghts_executable(args.liggghts), progress=not args.no_progress,
+                 controller=controller_for(args.run_dir))
+    print(f"{args.run_dir}: finished {result['steps']} steps in {result['wall_time_s']:.1f} s on {result['ranks']} rank(s)")
     retirements = [c for c in result.get("control", []) if "retired" in c]
     if retirements:
         last = retirements[-1]
@@ -57,13 +60,14 @@ def register(subparsers: Any) -> None:
     """Add ``render`` and ``run`` to the granmix command line."""
     p = subparsers.add_parser("render", help="validate a scene and write its LIGGGHTS run directory")
     p.add_argument("scene", help="a preset (paper, demo, tiny) or a scene YAML file")
-    p.add_argument("-o", "--output", required=True, help="run directory to write")
+    p.add_argument("-o", "--output", required=True, metavar="RUN_DIR", help="run directory to write (docs/run-directory.md)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="override a field, e.g. species.R_rho=2 (repeatable)")
     p.set_defaults(func=_render)
 
     p = subparsers.add_parser("run", help="run LIGGGHTS in a run directory (resumes from the newest restart file)")
-    p.add_argument("rundir", help="a directory written by `granmix render`")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a run directory written by `granmix render` or `granmix case`")
     p.add_argument("--ranks", type=int, default=1, help="number of MPI ranks (default 1)")
-    p.add_argument("--mpi", default=None, help="MPI launcher command (default: $GRANMIX_MPI or mpirun)")
+    add_mpi_option(p)
+    add_liggghts_option(p)
     p.add_argument("--no-progress", action="store_true", help="do not draw the progress bar")
     p.set_defaults(func=_run)

@@ -15,6 +15,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from granmix.cli.common import add_liggghts_option, add_workdir_option, liggghts_executable
+
 __all__ = ["register", "run"]
 
 
@@ -30,9 +32,8 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="directory for battery.csv and battery.md")
     p.add_argument("--quick", action="store_true", help="only the quick subset (three short cases, no collision sweep; for CI)")
-    p.add_argument("--workdir", default=None, metavar="DIR",
-                   help="keep the run directories here (default: a temporary directory, removed afterwards)")
-    p.add_argument("--liggghts", default="liggghts", help="LIGGGHTS executable (default: liggghts)")
+    add_workdir_option(p, help_text="keep the run directories here (default: a temporary directory, removed afterwards)")
+    add_liggghts_option(p)
     p.set_defaults(func=run)
 
 
@@ -56,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from granmix.studies.stability.run import run_battery
 
     cases = battery(quick=args.quick)
+    liggghts = liggghts_executable(args.liggghts)
     command = "granmix check-stability" + (" --quick" if args.quick else "") + f" -o {args.output}"
     tmp = None
     if args.workdir is None:
@@ -64,14 +66,14 @@ def run(args: argparse.Namespace) -> int:
     else:
         workdir = Path(args.workdir)
     try:
-        table = run_battery(cases, workdir, liggghts=args.liggghts, progress=lambda row: print(_line(row), flush=True))
+        table = run_battery(cases, workdir, liggghts=liggghts, progress=lambda row: print(_line(row), flush=True))
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
     collisions = None
     if not args.quick:
         print("binary collisions against N ...", flush=True)
-        collisions = collision_sweep(liggghts=args.liggghts)
+        collisions = collision_sweep(liggghts=liggghts)
     paths = write_tables(table, args.output, command=command, collisions=collisions)
     # Print what was written, so the figures on screen are those of battery.md.
     print()

@@ -1,7 +1,10 @@
-"""``granmix cases``, ``granmix case``, ``granmix summarize`` and ``granmix figure``.
+"""``granmix cases``, ``granmix case`` and ``granmix summarise``.
 
-The commands the workflow's rules call (``workflow/rules/*.smk``); each is usable by
-hand on the same files (docs/workflow.md).
+The commands the workflow's rules call (``workflow/rules/*.smk``) besides ``run``,
+``analyse`` and ``figure``; each is usable by hand on the same files (docs/workflow.md).
+A case's directory is its run directory (``RUN_DIR``) with ``case.json`` beside the
+engine's files. ``summarize`` is the former spelling of ``summarise``, kept as a
+deprecated alias.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from granmix.core.errors import ConfigError
 
 
 def register(subparsers: Any) -> None:
-    """Add ``cases``, ``case``, ``summarize`` and ``figure``."""
+    """Add ``cases``, ``case`` and ``summarise`` (alias ``summarize``, deprecated)."""
     p = subparsers.add_parser(
         "cases",
         help="check a grid file and list its cases with their ids",
@@ -33,12 +36,13 @@ def register(subparsers: Any) -> None:
 
     p = subparsers.add_parser(
         "case",
-        help="write a case directory: case.json and the rendered LIGGGHTS run directory",
-        description="Resolve a scene, write DIR/case.json (id and resolved scene) and render the run directory "
-                    "into DIR. SCENE is a preset, a scene YAML file or the scene as a JSON mapping.",
+        help="write a case's run directory: case.json and the rendered LIGGGHTS input",
+        description="Resolve a scene, write RUN_DIR/case.json (id and resolved scene) and render the run directory "
+                    "into RUN_DIR. SCENE is a preset, a scene YAML file or the scene as a JSON mapping.",
     )
     p.add_argument("scene", metavar="SCENE", help="preset (paper, demo, tiny), scene YAML file, or JSON text '{...}'")
-    p.add_argument("-o", "--output", required=True, metavar="DIR", help="case directory to write")
+    p.add_argument("-o", "--output", required=True, metavar="RUN_DIR",
+                   help="run directory to write, with case.json (docs/run-directory.md)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="override a field, e.g. species.R_rho=2")
     p.add_argument("--id", dest="expect_id", metavar="ID", help="refuse unless the resolved scene has this case id")
     p.add_argument("--scene-type", default="heap", choices=("heap", "chute"),
@@ -46,75 +50,15 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=_case)
 
     p = subparsers.add_parser(
-        "summarize",
-        help="one row per case: parameters, xbar_l, offset, uncertainty, class, times, particle count",
-        description="Join the case.json, run.json and metrics.json of case directories into a CSV table.",
+        "summarise", aliases=["summarize"],
+        help="one row per case: parameters, xbar_l, offset, uncertainty, class, times, particle count "
+             "(`summarize` is a deprecated alias)",
+        description="Join the case.json, run.json and metrics.json of run directories into a CSV table.",
     )
-    p.add_argument("case_dirs", nargs="+", metavar="CASE_DIR")
-    p.add_argument("-o", "--output", required=True, metavar="CSV")
-    p.set_defaults(func=_summarize)
-
-    p = subparsers.add_parser("figure", help="workflow figures from case directories (PNG or PDF by suffix)")
-    figs = p.add_subparsers(dest="figure", required=True, metavar="FIGURE")
-
-    f = figs.add_parser("offset-map", help="measured xbar_l - 0.5 in the (R_rho, R_d) plane with the model curve")
-    f.add_argument("case_dirs", nargs="+", metavar="CASE_DIR", help="analysed case directories of one feed")
-    _coefficients(f)
-    f.add_argument("--title", help="axes title")
-    _outputs(f)
-    f.set_defaults(func=_offset_map)
-
-    f = figs.add_parser("profiles", help="deposited c_l,p against x/L, one line per case, centroid marked")
-    f.add_argument("case_dirs", nargs="+", metavar="CASE_DIR")
-    f.add_argument("--title", help="axes title")
-    _outputs(f)
-    f.set_defaults(func=_profiles)
-
-    f = figs.add_parser("equilibrium-map", help="iso-c_l,eq curves of the model in the (R_rho, R_d) plane")
-    _coefficients(f)
-    f.add_argument("--R-rho-range", nargs=2, type=float, metavar=("MIN", "MAX"), help="R_rho axis")
-    f.add_argument("--R-d-range", nargs=2, type=float, metavar=("MIN", "MAX"), help="R_d axis")
-    _outputs(f)
-    f.set_defaults(func=_equilibrium_map)
-
-    f = figs.add_parser("snapshot", help="the heap seen through the gap, rendered off-screen (large purple, small grey)")
-    f.add_argument("run_dir", metavar="RUN_DIR")
-    f.add_argument("--dump", help="draw this dump file instead of the newest")
-    f.add_argument("--pixels", type=int, default=1600, help="longest side of the rendering (default 1600)")
-    _outputs(f)
-    f.set_defaults(func=_snapshot)
-
-
-def _coefficients(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--coefficients", metavar="FILE",
-                   help="coefficient set whose model curve is drawn; without one the legend says none is configured")
-
-
-def _outputs(p: argparse.ArgumentParser) -> None:
-    p.add_argument("-o", "--output", action="append", required=True, metavar="FILE",
-                   help="figure file, .png or .pdf (repeat for both)")
-
-
-def _save(ax: Any, outputs: list[str]) -> int:
-    from granmix.figures.plots import save_figure
-
-    for out in outputs:
-        print(f"wrote {save_figure(ax, out)}")
-    return 0
-
-
-def _agg() -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-
-
-def _load_coefficients(path: str | None) -> Any:
-    if not path:
-        return None
-    from granmix.model.coefficients import load_coefficients
-
-    return load_coefficients(path)
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR",
+                   help="analysed run directories, written by `granmix case` (with case.json)")
+    p.add_argument("-o", "--output", required=True, metavar="CSV", help="table to write")
+    p.set_defaults(func=_summarise)
 
 
 # ----------------------------------------------------------------------------- commands
@@ -200,90 +144,10 @@ def _case(args: argparse.Namespace) -> int:
     return 0
 
 
-def _summarize(args: argparse.Namespace) -> int:
+def _summarise(args: argparse.Namespace) -> int:
     from granmix.grids.summary import write_summary
 
-    table = write_summary(args.case_dirs, args.output)
+    table = write_summary(args.run_dirs, args.output)
     counts = table["class"].value_counts().to_dict()
     print(f"wrote {args.output}: {len(table)} cases ({', '.join(f'{v} {k}' for k, v in sorted(counts.items()))})")
     return 0
-
-
-def _offset_map(args: argparse.Namespace) -> int:
-    _agg()
-    from granmix.figures import plots
-    from granmix.grids.summary import collect
-
-    table = collect(args.case_dirs)
-    feeds = sorted(set(float(c) for c in table["c_l"]))
-    if len(feeds) != 1:
-        raise ConfigError(f"granmix figure offset-map: the cases have several feeds c_l = {feeds}; an offset map shows one feed")
-    c_feed = feeds[0]
-    cs = _load_coefficients(args.coefficients)
-    title = args.title or f"DEM offset, feed $c_l = {c_feed:g}$ ({len(table)} cases)"
-    ax = plots.offset_map(table["R_rho"].to_numpy(float), table["R_d"].to_numpy(float), table["offset"].to_numpy(float),
-                          classes=table["class"].to_numpy(), coefficients=cs, c_feed=c_feed, title=title)
-    return _save(ax, args.output)
-
-
-def _profiles(args: argparse.Namespace) -> int:
-    _agg()
-    import pandas as pd
-
-    from granmix.figures import plots
-    from granmix.grids.cases import read_case
-
-    tables = {}
-    for d in args.case_dirs:
-        case = read_case(d)
-        p = case["params"]
-        label = rf"$R_d$ {p['species.R_d']:g}, $R_\rho$ {p['species.R_rho']:g}"
-        path = Path(d) / "profile.csv"
-        try:
-            tables[label] = pd.read_csv(path)
-        except FileNotFoundError as err:
-            raise ConfigError(f"{path}: no such file; run `granmix analyse {d}` first") from err
-    feeds = sorted({read_case(d)["params"]["feed.c_l"] for d in args.case_dirs})
-    title = args.title or ("deposit profiles, feed $c_l = " + ", ".join(f"{f:g}" for f in feeds) + "$")
-    ax = plots.concentration_profiles(tables, title=title)
-    return _save(ax, args.output)
-
-
-def _equilibrium_map(args: argparse.Namespace) -> int:
-    _agg()
-    from granmix.figures import plots
-
-    cs = _load_coefficients(args.coefficients)
-    rr = tuple(args.R_rho_range) if args.R_rho_range else None
-    rd = tuple(args.R_d_range) if args.R_d_range else None
-    if cs is not None:
-        ax = plots.equilibrium_map(cs, R_rho_range=rr, R_d_range=rd)
-    else:
-        ax = _no_coefficients_map(rr or (0.1, 10.0), rd or (1.0, 3.0))
-    return _save(ax, args.output)
-
-
-def _no_coefficients_map(rr: tuple[float, float], rd: tuple[float, float]) -> Any:
-    """The equilibrium-map axes without a coefficient set: empty, and saying why."""
-    import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
-
-    _, ax = plt.subplots(figsize=(6.0, 4.6), layout="constrained")
-    ax.set_xscale("log")
-    ax.set_xlim(*rr)
-    ax.set_ylim(*rd)
-    ax.set_xlabel(r"density ratio $R_\rho = \rho_l/\rho_s$")
-    ax.set_ylabel(r"size ratio $R_d = d_l/d_s$")
-    ax.set_title(r"equilibrium concentration $c_{l,eq}$", fontsize=10)
-    ax.text(0.5, 0.5, "no coefficient set configured:\nset `coefficients:` in the grid file to draw the map",
-            transform=ax.transAxes, ha="center", va="center", fontsize=9, color="0.3")
-    ax.legend(handles=[Line2D([], [], color="none", label="no coefficient set configured")], fontsize=8, loc="upper right")
-    return ax
-
-
-def _snapshot(args: argparse.Namespace) -> int:
-    _agg()
-    from granmix.figures.snapshots import snapshot_figure
-
-    ax = snapshot_figure(args.run_dir, dump=args.dump, pixels=args.pixels)
-    return _save(ax, args.output)

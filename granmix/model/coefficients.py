@@ -2,8 +2,11 @@
 
 A coefficient set is data with provenance (physics brief §3): it says where it came
 from, how it was made, with which engine and scene, and over which range of
-``R_d``, ``R_rho`` and ``c_l`` it is valid.  granmix ships no set; one is produced
-by calibration against DEM or supplied by the user in the YAML format documented in
+``R_d``, ``R_rho`` and ``c_l`` it is valid.  granmix ships two sets, calibrated from
+its own LIGGGHTS chute runs (``granmix/data/coefficients/``, docs/calibration.md):
+``granmix-chute-v2``, the default of every command (:data:`DEFAULT_COEFFICIENTS`), and
+the smaller first set ``granmix-chute-v1``.  Any other set, made by calibration or
+supplied by the user, is read from a YAML file in the format documented in
 ``docs/coefficients.md`` and ``workflow/schemas/coefficients.schema.yaml``.
 
 Two surface kinds are supported:
@@ -362,6 +365,8 @@ class CoefficientSet:
 
 #: Directory of the coefficient sets that ship with granmix.
 SHIPPED_DIR = Path(__file__).resolve().parent.parent / "data" / "coefficients"
+#: The shipped set a command uses when none is named.
+DEFAULT_COEFFICIENTS = "granmix-chute-v2"
 
 
 def shipped_or_path(value: str | Path) -> Path:

@@ -26,7 +26,7 @@ def _commands() -> list[list[str]]:
 
 def test_every_command_module_registers() -> None:
     assert len(COMMAND_MODULES) == len(set(COMMAND_MODULES))
-    assert {"render", "run", "analyse", "case", "cases", "summarize", "design", "predict"} <= {c[0] for c in _commands()}
+    assert {"render", "run", "analyse", "case", "cases", "summarise", "design", "predict", "figure"} <= {c[0] for c in _commands()}
 
 
 @pytest.mark.parametrize("argv", _commands(), ids=lambda a: " ".join(a))

@@ -2,7 +2,7 @@
 
 A read-only directory (a bind mount remounted ``ro``: as root, chmod stops nothing) and
 a full disk (a small tmpfs, filled) for ``render``, ``run``, ``analyse``, ``case``,
-``summarize`` and ``figure``: the message names the path, the operation and what is
+``summarise`` and ``figure``: the message names the path, the operation and what is
 left on disk, and nothing that looks finished (scene.json of a render, run.json,
 metrics.json) is left behind. Skipped, with the reason, where the test may not mount.
 """
@@ -28,7 +28,8 @@ def refused(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
     err = capsys.readouterr().err
     assert code == 3, err
     assert "Traceback" not in err and err.count("\n") == 1, err
-    assert err.startswith(f"granmix {argv[0]}: error: "), err
+    command = " ".join(argv[:2]) if argv[0] in ("figure", "calibrate", "accuracy") else argv[0]
+    assert err.startswith(f"granmix {command}: error: "), err
     return err
 
 
@@ -89,7 +90,7 @@ def test_analyse_onto_a_full_disk_writes_no_metrics(tmp_path: Path, capsys) -> N
         assert not list(h.run_dir.glob("*.in_progress"))
 
 
-# ----------------------------------------------------------------------------- case, summarize, figure
+# ----------------------------------------------------------------------------- case, summarise, figure
 
 
 def _case_with_results(where: Path) -> Path:
@@ -101,13 +102,13 @@ def _case_with_results(where: Path) -> Path:
     return where
 
 
-def test_case_summarize_and_figure_into_a_read_only_directory(tmp_path: Path, capsys) -> None:
+def test_case_summarise_and_figure_into_a_read_only_directory(tmp_path: Path, capsys) -> None:
     case = _case_with_results(tmp_path / "case")
     (tmp_path / "src").mkdir()
     with read_only(tmp_path / "src", tmp_path / "ro") as ro:
         err = refused(["case", "tiny", "-o", str(ro / "c")], capsys)
         assert "Read-only file system" in err and str(ro / "c") in err
-        err = refused(["summarize", str(case), "-o", str(ro / "summary.csv")], capsys)
+        err = refused(["summarise", str(case), "-o", str(ro / "summary.csv")], capsys)
         assert f"cannot write {ro / 'summary.csv'}: Read-only file system" in err
         assert "Left on disk: no file was written, no partial file is left" in err
         err = refused(["figure", "equilibrium-map", "-o", str(ro / "map.png")], capsys)
@@ -115,13 +116,13 @@ def test_case_summarize_and_figure_into_a_read_only_directory(tmp_path: Path, ca
         assert not list(ro.iterdir())
 
 
-def test_summarize_onto_a_full_disk_keeps_the_old_table(tmp_path: Path, capsys) -> None:
+def test_summarise_onto_a_full_disk_keeps_the_old_table(tmp_path: Path, capsys) -> None:
     case = _case_with_results(tmp_path / "case")
     with small_disk(tmp_path / "disk", "64k") as disk:
-        assert main(["summarize", str(case), "-o", str(disk / "summary.csv")]) == 0
+        assert main(["summarise", str(case), "-o", str(disk / "summary.csv")]) == 0
         old = (disk / "summary.csv").read_text()
         fill(disk)
-        err = refused(["summarize", str(case), str(case), "-o", str(disk / "summary.csv")], capsys)
+        err = refused(["summarise", str(case), str(case), "-o", str(disk / "summary.csv")], capsys)
         assert "No space left on device" in err and "the old file is unchanged, no partial file is left" in err
         assert (disk / "summary.csv").read_text() == old
 

@@ -140,8 +140,8 @@ def test_cli_design_notes_validity_and_refuses_bad_input(coeff_file, tmp_path, c
     assert "exactly two of" in capsys.readouterr().err
     assert cli.main(["design", "--R-d", "0.5", "--R-rho", "2", "--coefficients", coeff_file]) == 2
     assert "R_d = d_l/d_s must be >= 1" in capsys.readouterr().err
-    assert cli.main(["design", "--R-d", "1.5", "--R-rho", "2"]) == 2
-    assert "--coefficients FILE is required" in capsys.readouterr().err
+    assert cli.main(["design", "--R-d", "1.5", "--R-rho", "2", "--coefficients", "none"]) == 2
+    assert "this command needs a coefficient set" in capsys.readouterr().err
     bad = tmp_path / "bad.yaml"
     doc = synthetic().to_dict()
     del doc["provenance"]["engine"]

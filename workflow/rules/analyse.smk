@@ -31,4 +31,4 @@ rule summary:
     conda:
         "../envs/granmix.yaml"
     shell:
-        "granmix summarize {params.dirs} -o {output} > {log} 2>&1"
+        "granmix summarise {params.dirs} -o {output} > {log} 2>&1"

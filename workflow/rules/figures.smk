@@ -17,7 +17,7 @@ rule offset_map:
         "results/{grid}/logs/offset-map-{series}.log",
     params:
         dirs=lambda wildcards: GRID.case_dirs(GRID.series_named(wildcards.series).ids),
-        coefficients=GRID.coefficient_option(),
+        coefficients=GRID.coefficient_option() or "--coefficients none",
     conda:
         "../envs/granmix.yaml"
     shell:

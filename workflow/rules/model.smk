@@ -13,7 +13,7 @@ rule equilibrium_map:
     log:
         "results/{grid}/logs/equilibrium-map.log",
     params:
-        coefficients=GRID.coefficient_option(),
+        coefficients=GRID.coefficient_option() or "--coefficients none",
         ranges=GRID.equilibrium_map_options(),
     conda:
         "../envs/granmix.yaml"

@@ -87,8 +87,10 @@ def apply_stop(spec: RunSpec, outdir: str | Path) -> bool:
 
 
 def simulate(study: Study, run: str, *, root: str | Path = "results", ranks: int | None = None,
-             mpi: str | None = None, progress: bool = False) -> dict[str, Any]:
+             mpi: str | None = None, liggghts: str = "liggghts", progress: bool = False) -> dict[str, Any]:
     """Render (if needed) and run one study run; write ``cost.json`` beside the run record.
+
+    ``liggghts`` is the engine executable (:func:`granmix.runs.runner.run`).
 
     ``cost.json`` holds the run's wall time (s), ranks and the CPU time (user + system,
     s) of the engine processes, from the resource usage of the launcher's children; a
@@ -114,7 +116,8 @@ def simulate(study: Study, run: str, *, root: str | Path = "results", ranks: int
     earlier_path = out / COST_SEGMENTS
     earlier = read_json(earlier_path) if earlier_path.exists() else []
     try:
-        info = run_engine(out, ranks=ranks or study.run_ranks(run), mpi=mpi or study.mpi, progress=progress)
+        info = run_engine(out, ranks=ranks or study.run_ranks(run), mpi=mpi or study.mpi, liggghts=liggghts,
+                          progress=progress)
     except BaseException:
         # An interrupted segment's CPU time is kept for the run that resumes it.
         earlier.append({"cpu_s": used(), "source": "interrupted segment (launcher's children)"})
