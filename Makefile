@@ -10,8 +10,11 @@ STAMP := $(VENV)/.setup-stamp
 # and the libraries VTK needs to render snapshots without a display.
 APT_PACKAGES := liggghts openmpi-bin libgl1 libegl1 libosmesa6 libxrender1
 CORES ?= 2
+# The API reference and the docs pages (Sphinx; warnings are errors), built into build/docs/html.
+DOCS_BUILD := build/docs
+SPHINX := $(BIN)/python -m sphinx -W --keep-going -q -b html docs $(DOCS_BUILD)/html
 
-.PHONY: setup system-packages demo test slurm-test check golden bench bench-retire clean
+.PHONY: setup system-packages demo test slurm-test check docs golden bench bench-retire clean
 
 setup: system-packages $(STAMP)
 
@@ -37,6 +40,7 @@ demo: setup
 # Type checks first (seconds), then the suite with the real engine.
 test: setup
 	$(BIN)/python -m mypy
+	$(SPHINX)
 	$(BIN)/python -m pytest
 
 slurm-test: setup
@@ -44,6 +48,10 @@ slurm-test: setup
 
 check: setup
 	$(BIN)/python -m mypy
+
+docs: setup
+	$(SPHINX)
+	@echo "docs: $(DOCS_BUILD)/html/index.html"
 
 golden: setup
 	$(BIN)/python -m tests.regenerate_golden

@@ -2,7 +2,7 @@
 
 On each axis the *reference row* of a point is its most expensive setting (longest
 duration, finest step, largest heap), and a setting *resolves the band* when, for
-every point of the axis,
+every point of the axis::
 
     |offset - reference offset| + sigmas * uncertainty <= band        (band = 0.015)
 

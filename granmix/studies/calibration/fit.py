@@ -47,7 +47,7 @@ class PointFit:
         Smallest and largest local ``c_l`` fitted.
     cubic_C_3, cubic_C_3_se : float
         Coefficient of an added ``(1 - c) c^2`` term and its error: a test of the
-        quadratic form (|C_3| / se well above 2 means the data need more than it).
+        quadratic form (``|C_3| / se`` well above 2 means the data need more than it).
     cubic_delta_chi2 : float
         Drop in chi^2 when that term is added.
     """
