@@ -1,17 +1,22 @@
 """Figures of physics brief §6: equilibrium map, offset maps and streamwise profiles.
 
 Every function takes an optional Matplotlib ``ax`` and returns the Axes it drew on;
-Matplotlib is imported only inside the functions.  The same functions draw model
-predictions and DEM measurements:
+Matplotlib is imported only inside the functions, and every figure is drawn in the
+shared style (:mod:`granmix.figures.style`: colour-blind-safe colours, maths labels,
+legends below the axes, hatching where the model extrapolates). The same functions
+draw model predictions and DEM measurements:
 
 * :func:`equilibrium_map` -- iso-``c_l,eq`` curves in the (``R_rho``, ``R_d``) plane
-  with the two uni-directional regions shaded;
+  with the two uni-directional regions shaded (or, without a coefficient set, the
+  empty plane saying so);
 * :func:`offset_map` -- ``xbar_l - 0.5`` as colour contours, from a model grid (2-D
-  arrays) or from scattered DEM points (1-D arrays, linearly interpolated on a
-  Delaunay triangulation in (``ln R_rho``, ``R_d``)), with symbols by class and the
-  model's ``c_l,eq = c_l`` curve when a coefficient set is given;
-* :func:`concentration_profiles` -- ``c_l,p`` against ``x/L`` per case with the
-  centroid marked;
+  arrays, interpolated smoothly, hatched outside the set's calibrated range) or from
+  scattered DEM points (1-D arrays, linearly interpolated on a Delaunay triangulation
+  in (``ln R_rho``, ``R_d``)), with symbols by class and the model's
+  ``c_l,eq = c_l`` curve when a coefficient set is given;
+* :func:`concentration_profiles` -- ``c_l,p`` against ``x/L`` per case with error
+  bars, and each centroid with its error bar in a strip above;
+  :func:`case_profiles` draws it from analysed case directories;
 * :func:`save_figure` -- PNG or PDF by suffix, written atomically.
 """
 
@@ -24,9 +29,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from granmix.core.constants import MIXED_BAND
+from granmix.core.constants import CLASS_Z, MIXED_BAND
 from granmix.core.errors import ConfigError
 from granmix.core.io import make_dirs, write_bytes_atomic
+from granmix.figures.style import (DIVERGING_CMAP, GREY, HATCH, LABELS, RISE_FILL, SINK_FILL, colour,
+                                   figure_style, legend_below, marker, new_figure, styled)
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -35,8 +42,13 @@ if TYPE_CHECKING:  # pragma: no cover
 
 #: Marker of each class kind (:data:`granmix.core.classify.KINDS`).
 _MARKERS = {"rising": "^", "mixed": "o", "sinking": "v", "undecided": "D", "undefined": "x"}
-_LABEL_RRHO = r"density ratio $R_\rho = \rho_l/\rho_s$"
-_LABEL_RD = r"size ratio $R_d = d_l/d_s$"
+_LABEL_RRHO = LABELS["R_rho"]
+_LABEL_RD = LABELS["R_d"]
+#: Points per axis a model grid is interpolated onto before it is contoured.
+SMOOTH_POINTS = 201
+#: Colours of the lines bounding the uni-directional regions (from ``RdBu``).
+_RISE_LINE = "#b2182b"
+_SINK_LINE = "#2166ac"
 
 
 def _log_ratio_axis(ax: Axes, lo: float, hi: float) -> None:
@@ -55,12 +67,10 @@ def _log_ratio_axis(ax: Axes, lo: float, hi: float) -> None:
     ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _pos: ""))
 
 
-def _axes(ax: Axes | None) -> Axes:
+def _axes(ax: Axes | None, figsize: tuple[float, float] = (6.0, 5.2)) -> Axes:
     if ax is not None:
         return ax
-    import matplotlib.pyplot as plt
-
-    _, ax = plt.subplots(figsize=(6.0, 4.6), layout="constrained")
+    _, ax = new_figure(figsize=figsize)
     return ax
 
 
@@ -79,8 +89,20 @@ def _plane(
     return (rr or (0.1, 10.0)), (rd or (1.0, 3.0))
 
 
+def _drawn(contours: Any) -> bool:
+    """Whether a contour set drew any line."""
+    return any(len(path.vertices) > 1 for path in contours.get_paths())
+
+
+def _crosses(values: np.ndarray, level: float) -> bool:
+    """Whether ``values`` take values on both sides of ``level`` (a contour there shows)."""
+    finite = values[np.isfinite(values)]
+    return bool(finite.size) and float(finite.min()) < level < float(finite.max())
+
+
+@styled
 def equilibrium_map(
-    coefficients: CoefficientSet,
+    coefficients: CoefficientSet | None,
     ax: Axes | None = None,
     R_rho_range: tuple[float, float] | None = None,
     R_d_range: tuple[float, float] | None = None,
@@ -89,10 +111,14 @@ def equilibrium_map(
 ) -> Axes:
     """Draw the equilibrium map: iso-``c_l,eq`` curves, uni-directional regions shaded.
 
+    The legend, below the axes, lists only what the plane shows; beyond the set's
+    calibrated mass ratio ``R_rho R_d^3`` the plane is hatched.
+
     Parameters
     ----------
-    coefficients : CoefficientSet
-        Source of ``C_1`` and ``C_2``.
+    coefficients : CoefficientSet or None
+        Source of ``C_1`` and ``C_2``; ``None`` draws the empty plane saying that no
+        coefficient set is configured.
     ax : Axes, optional
         Where to draw; a new figure when omitted.
     R_rho_range, R_d_range : (float, float), optional
@@ -116,6 +142,16 @@ def equilibrium_map(
 
     ax = _axes(ax)
     rr_rng, rd_rng = _plane(coefficients, R_rho_range, R_d_range)
+    _log_ratio_axis(ax, *rr_rng)
+    ax.set_ylim(*rd_rng)
+    ax.set_xlabel(_LABEL_RRHO)
+    ax.set_ylabel(_LABEL_RD)
+    if coefficients is None:
+        ax.set_title(r"equilibrium concentration $c_{l,eq}$")
+        ax.text(0.5, 0.5, "no coefficient set configured:\nset `coefficients:` in the grid file to draw the map",
+                transform=ax.transAxes, ha="center", va="center", color=GREY)
+        legend_below(ax, [Line2D([], [], color="none", label="no coefficient set configured")])
+        return ax
     RR, RD = np.meshgrid(np.geomspace(*rr_rng, n), np.linspace(*rd_rng, n))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ValidityRangeWarning)
@@ -123,36 +159,37 @@ def equilibrium_map(
         pair = classify_pair(RD, RR, coefficients, warn=False)
         C1, C2 = coefficients.evaluate(RD, RR, warn=False)
     ceq = np.where(pair == "bidirectional", ratio, np.nan)
-    rising = (pair == "rising").astype(float)
-    sinking = (pair == "sinking").astype(float)
-    ax.contourf(RR, RD, rising, levels=[0.5, 1.5], colors=["#f4a582"], alpha=0.55)
-    ax.contourf(RR, RD, sinking, levels=[0.5, 1.5], colors=["#92c5de"], alpha=0.55)
-    cs = ax.contour(RR, RD, ceq, levels=list(levels), colors="k", linewidths=0.9)
-    ax.clabel(cs, fmt="%.1f", fontsize=8)
+    rising = pair == "rising"
+    sinking = pair == "sinking"
+    handles: list[Any] = []
+    shown = [lv for lv in levels if _crosses(ceq, float(lv))]
+    if shown:
+        cs = ax.contour(RR, RD, ceq, levels=shown, colors="k", linewidths=0.9)
+        ax.clabel(cs, fmt="%.1f", fontsize=8)
+        if _drawn(cs):
+            handles.append(Line2D([], [], color="k", lw=0.9, label=r"iso-$c_{l,eq}$"))
     # boundaries of the uni-directional regions: c_eq = 0 (C_1 = 0) and c_eq = 1 (C_1 + C_2 = 0)
-    ax.contour(RR, RD, C1, levels=[0.0], colors="#b2182b", linewidths=1.6)
-    ax.contour(RR, RD, C1 + C2, levels=[0.0], colors="#2166ac", linewidths=1.6)
-    _log_ratio_axis(ax, *rr_rng)
-    ax.set_ylim(*rd_rng)
-    ax.set_xlabel(_LABEL_RRHO)
-    ax.set_ylabel(_LABEL_RD)
-    ax.set_title(rf"equilibrium concentration $c_{{l,eq}}$ ({coefficients.name})", fontsize=10)
-    handles = [
-        Line2D([], [], color="k", lw=0.9, label=r"iso-$c_{l,eq}$"),
-        Line2D([], [], color="#b2182b", lw=1.6, label=r"$c_{l,eq} = 0$"),
-        Line2D([], [], color="#2166ac", lw=1.6, label=r"$c_{l,eq} = 1$"),
-        Patch(facecolor="#f4a582", alpha=0.55, label="large always rise"),
-        Patch(facecolor="#92c5de", alpha=0.55, label="large always sink"),
-    ]
+    if _crosses(C1, 0.0) and _drawn(ax.contour(RR, RD, C1, levels=[0.0], colors=_RISE_LINE, linewidths=1.6)):
+        handles.append(Line2D([], [], color=_RISE_LINE, lw=1.6, label=r"$c_{l,eq} = 0$"))
+    if _crosses(C1 + C2, 0.0) and _drawn(ax.contour(RR, RD, C1 + C2, levels=[0.0], colors=_SINK_LINE,
+                                                   linewidths=1.6, linestyles="--")):
+        handles.append(Line2D([], [], color=_SINK_LINE, lw=1.6, ls="--", label=r"$c_{l,eq} = 1$"))
+    if np.any(rising):
+        ax.contourf(RR, RD, rising.astype(float), levels=[0.5, 1.5], colors=[RISE_FILL], alpha=0.55)
+        handles.append(Patch(facecolor=RISE_FILL, alpha=0.55, label="large always rise"))
+    if np.any(sinking):
+        ax.contourf(RR, RD, sinking.astype(float), levels=[0.5, 1.5], colors=[SINK_FILL], alpha=0.55)
+        handles.append(Patch(facecolor=SINK_FILL, alpha=0.55, label="large always sink"))
     cap = coefficients.validity.mass_ratio
     mass = RR * RD**3
     if np.isfinite(cap) and np.any(mass > cap):
         # The set's calibrated region stops at a mass ratio R_rho R_d^3: hatch beyond it.
-        ax.contourf(RR, RD, (mass > cap).astype(float), levels=[0.5, 1.5], colors="none", hatches=["///"])
-        ax.contour(RR, RD, mass, levels=[cap], colors="0.35", linewidths=0.9, linestyles=":")
-        handles.append(Patch(facecolor="none", edgecolor="0.35", hatch="///",
+        ax.contourf(RR, RD, (mass > cap).astype(float), levels=[0.5, 1.5], colors="none", hatches=[HATCH])
+        ax.contour(RR, RD, mass, levels=[cap], colors=GREY, linewidths=0.9, linestyles=":")
+        handles.append(Patch(facecolor="none", edgecolor=GREY, hatch=HATCH,
                              label=rf"not calibrated ($R_\rho R_d^3 > {cap:g}$)"))
-    ax.legend(handles=handles, fontsize=8, loc="best", framealpha=0.85)
+    ax.set_title(rf"equilibrium concentration $c_{{l,eq}}$ ({coefficients.name})")
+    legend_below(ax, handles)
     return ax
 
 
@@ -166,6 +203,7 @@ def _class_kinds(offset: np.ndarray, se: np.ndarray | None, classes: Any, band: 
     return np.array([class_kind(str(c)) for c in classes])
 
 
+@styled
 def offset_map(
     R_rho: np.ndarray,
     R_d: np.ndarray,
@@ -186,15 +224,21 @@ def offset_map(
     R_rho, R_d : ndarray
         Either 2-D arrays of a model grid (same shape as ``offset``), or 1-D arrays of
         scattered points (DEM cases), which are interpolated linearly on a Delaunay
-        triangulation in (``ln R_rho``, ``R_d``) and drawn as symbols.
+        triangulation in (``ln R_rho``, ``R_d``) and drawn as symbols. A rectilinear
+        model grid without NaN (``numpy.meshgrid`` of the ratios) is interpolated
+        with a bicubic spline in (``ln R_rho``, ``R_d``) onto :data:`SMOOTH_POINTS`
+        per axis, so that a coarse grid gives smooth contours; with ``coefficients``
+        the grid's points outside the set's calibrated range (ratios, mass ratio,
+        ``c_feed``) are hatched as extrapolated.
     offset : ndarray
         ``xbar_l - 0.5`` at each point (dimensionless); NaN points are left out.
     classes : sequence of str, optional
         Class label per scattered point (:func:`granmix.core.classify.classify_offset`;
         default: from ``offset``, ``uncertainty`` and ``band``).
     coefficients : CoefficientSet, optional
-        When given with ``c_feed``, the model's ``c_l,eq = c_feed`` curve is drawn; when
-        omitted the legend says "no coefficient set configured".
+        When given with ``c_feed``, the model's ``c_l,eq = c_feed`` curve is drawn
+        (dotted where it leaves the calibrated range); when omitted the legend says
+        "no coefficient set configured".
     c_feed : float, optional
         Feed concentration of the map.
     ax : Axes, optional
@@ -231,6 +275,8 @@ def offset_map(
     handles: list[Any] = []
     if rr.ndim == 2:
         mappable, x_rng, y_rng = _draw_grid(ax, rr, rd, off, finite, colours, band, handles)
+        if coefficients is not None:
+            _hatch_extrapolated(ax, coefficients, c_feed, x_rng, y_rng, handles)
     else:
         se = None if uncertainty is None else np.asarray(uncertainty, dtype=float).ravel()
         kinds = _class_kinds(off, se, classes, band)
@@ -248,10 +294,10 @@ def offset_map(
     ax.set_xlabel(_LABEL_RRHO)
     ax.set_ylabel(_LABEL_RD)
     if title is not None:
-        ax.set_title(title, fontsize=10)
+        ax.set_title(title)
     if mappable is not None:
         _offset_colorbar(ax, mappable, lim)
-    ax.legend(handles=handles, fontsize=8, loc="best", framealpha=0.85)
+    legend_below(ax, handles)
     return ax
 
 
@@ -261,7 +307,7 @@ class _Colours:
 
     norm: Any
     levels: np.ndarray
-    cmap: str = "RdBu_r"
+    cmap: str = DIVERGING_CMAP
 
 
 def _colour_limit(off: np.ndarray, vmax: float | None, band: float) -> float:
@@ -274,19 +320,68 @@ def _colour_limit(off: np.ndarray, vmax: float | None, band: float) -> float:
     return lim
 
 
+def smooth_grid(rr: np.ndarray, rd: np.ndarray, off: np.ndarray,
+                points: int = SMOOTH_POINTS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A model grid interpolated by a bicubic spline in (``ln R_rho``, ``R_d``).
+
+    Parameters
+    ----------
+    rr, rd, off : (M, N) ndarray
+        ``numpy.meshgrid(R_rho_values, R_d_values)`` and the offset on it.
+    points : int
+        Points per axis of the interpolated grid.
+
+    Returns
+    -------
+    (RR, RD, OFF) : (points, points) ndarrays
+        The finer grid; the input unchanged when it is not rectilinear, has NaN, or is
+        already at least ``points`` per axis (the spline is of degree ``min(3, n - 1)``
+        along an axis of ``n`` points).
+    """
+    from scipy.interpolate import RectBivariateSpline
+
+    rho, d = rr[0, :], rd[:, 0]
+    rectilinear = (np.allclose(rr, rho[None, :]) and np.allclose(rd, d[:, None]) and np.all(rho > 0)
+                   and np.all(np.diff(rho) > 0) and np.all(np.diff(d) > 0))
+    if not rectilinear or not np.all(np.isfinite(off)) or min(off.shape) >= points:
+        return rr, rd, off
+    spline = RectBivariateSpline(d, np.log(rho), off, kx=min(3, d.size - 1), ky=min(3, rho.size - 1))
+    d_f = np.linspace(d[0], d[-1], points)
+    rho_f = np.geomspace(rho[0], rho[-1], points)
+    RR, RD = np.meshgrid(rho_f, d_f)
+    return RR, RD, spline(d_f, np.log(rho_f))
+
+
 def _draw_grid(ax: Axes, rr: np.ndarray, rd: np.ndarray, off: np.ndarray, finite: np.ndarray,
                colours: _Colours, band: float,
                handles: list[Any]) -> tuple[Any, tuple[float, float], tuple[float, float]]:
-    """Filled contours of a model grid and the mixed band; the mappable and the plane drawn."""
+    """Filled contours of a model grid (smoothed) and the mixed band; the mappable and the plane drawn."""
     from matplotlib.lines import Line2D
 
-    mappable = ax.contourf(rr, rd, np.where(finite, off, np.nan), levels=colours.levels, cmap=colours.cmap,
-                           norm=colours.norm, extend="both")
-    ax.contour(rr, rd, off, levels=[-band, band], colors="0.35", linewidths=0.7, linestyles="--")
-    handles.append(Line2D([], [], color="0.35", lw=0.7, ls="--", label=rf"$|\bar x_l - 0.5| = {band:g}$"))
+    RR, RD, OFF = smooth_grid(rr, rd, np.where(finite, off, np.nan))
+    mappable = ax.contourf(RR, RD, OFF, levels=colours.levels, cmap=colours.cmap, norm=colours.norm, extend="both")
+    if (_crosses(OFF, -band) or _crosses(OFF, band)) and _drawn(
+            ax.contour(RR, RD, OFF, levels=[-band, band], colors=GREY, linewidths=0.8, linestyles="--")):
+        handles.append(Line2D([], [], color=GREY, lw=0.8, ls="--", label=rf"$|\bar{{x}}_l - 0.5| = {band:g}$"))
     x_rng = (float(np.nanmin(rr)), float(np.nanmax(rr)))
     y_rng = (float(np.nanmin(rd)), float(np.nanmax(rd)))
     return mappable, x_rng, y_rng
+
+
+def _hatch_extrapolated(ax: Axes, coefficients: CoefficientSet, c_feed: float | None, x_rng: tuple[float, float],
+                        y_rng: tuple[float, float], handles: list[Any]) -> None:
+    """Hatch the part of a predicted map outside the set's calibrated range."""
+    from matplotlib.patches import Patch
+
+    RR, RD = np.meshgrid(np.geomspace(*x_rng, SMOOTH_POINTS), np.linspace(*y_rng, SMOOTH_POINTS))
+    outside = ~coefficients.validity.contains(RD, RR, None if c_feed is None else np.full(RR.shape, c_feed))
+    if not np.any(outside):
+        return
+    ax.contourf(RR, RD, outside.astype(float), levels=[0.5, 1.5], colors="none", hatches=[HATCH])
+    if not np.all(outside):
+        ax.contour(RR, RD, outside.astype(float), levels=[0.5], colors=GREY, linewidths=0.9, linestyles=":")
+    handles.append(Patch(facecolor="none", edgecolor=GREY, hatch=HATCH,
+                         label=f"extrapolated: outside {coefficients.name}'s calibration"))
 
 
 def _draw_points(ax: Axes, x: np.ndarray, y: np.ndarray, z: np.ndarray, kinds: np.ndarray, colours: _Colours,
@@ -307,20 +402,21 @@ def _draw_points(ax: Axes, x: np.ndarray, y: np.ndarray, z: np.ndarray, kinds: n
         base = mtri.Triangulation(np.log(x), y)
         tri = mtri.Triangulation(x, y, triangles=base.triangles)
         mappable = ax.tricontourf(tri, z, levels=colours.levels, cmap=colours.cmap, norm=colours.norm, extend="both")
-    for name, marker in _MARKERS.items():
+    for name, mark in _MARKERS.items():
         sel = kinds == name
         if np.any(sel):
-            sc = ax.scatter(x[sel], y[sel], c=z[sel], cmap=colours.cmap, norm=colours.norm, marker=marker, s=46,
+            sc = ax.scatter(x[sel], y[sel], c=z[sel], cmap=colours.cmap, norm=colours.norm, marker=mark, s=46,
                             edgecolors="k", linewidths=0.7, zorder=3)
             if mappable is None:
                 mappable = sc
-            handles.append(Line2D([], [], marker=marker, ls="", mfc="w", mec="k", label=name))
+            handles.append(Line2D([], [], marker=mark, ls="", mfc="w", mec="k", label=name))
     return mappable, x_rng, y_rng
 
 
 def _draw_equilibrium_curve(ax: Axes, coefficients: CoefficientSet, c_feed: float, x_rng: tuple[float, float],
                             y_rng: tuple[float, float], handles: list[Any]) -> None:
-    """The model's ``c_l,eq = c_feed`` curve (``C_1 + C_2 c_feed = 0``) over the plane drawn."""
+    """The model's ``c_l,eq = c_feed`` curve (``C_1 + C_2 c_feed = 0``) over the plane drawn:
+    solid inside the set's calibrated range, dotted where it extrapolates."""
     import warnings
 
     from matplotlib.lines import Line2D
@@ -331,8 +427,20 @@ def _draw_equilibrium_curve(ax: Axes, coefficients: CoefficientSet, c_feed: floa
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ValidityRangeWarning)
         C1, C2 = coefficients.evaluate(RD, RR, warn=False)
-    ax.contour(RR, RD, C1 + C2 * c_feed, levels=[0.0], colors="k", linewidths=1.8)
-    handles.append(Line2D([], [], color="k", lw=1.8, label=rf"model $c_{{l,eq}} = {c_feed:g}$ ({coefficients.name})"))
+    f = C1 + C2 * c_feed
+    if not _crosses(f, 0.0):
+        handles.append(Line2D([], [], color="none",
+                              label=rf"model $c_{{l,eq}} = {c_feed:g}$: not in this plane ({coefficients.name})"))
+        return
+    inside = coefficients.validity.contains(RD, RR, np.full(RR.shape, c_feed))
+    label = rf"model $c_{{l,eq}} = {c_feed:g}$ ({coefficients.name})"
+    if np.any(inside) and _drawn(ax.contour(RR, RD, np.where(inside, f, np.nan), levels=[0.0], colors="k",
+                                            linewidths=1.8)):
+        handles.append(Line2D([], [], color="k", lw=1.8, label=label))
+        label = "model curve, extrapolated"
+    if np.any(~inside) and _drawn(ax.contour(RR, RD, np.where(inside, np.nan, f), levels=[0.0], colors="k",
+                                             linewidths=1.4, linestyles=":")):
+        handles.append(Line2D([], [], color="k", lw=1.4, ls=":", label=label))
 
 
 def _offset_colorbar(ax: Axes, mappable: Any, lim: float) -> None:
@@ -342,35 +450,77 @@ def _offset_colorbar(ax: Axes, mappable: Any, lim: float) -> None:
     # Ticks only inside [-lim, lim]: one beyond it would sit on the extension arrow.
     ticks = [t for t in MaxNLocator(9, symmetric=True).tick_values(-lim, lim) if abs(t) <= lim * (1 + 1e-9)]
     cb = ax.figure.colorbar(mappable, ax=ax, ticks=ticks)
-    cb.set_label(r"offset $\bar x_l - 0.5$ (+: large rise to the end wall)")
+    cb.set_label(LABELS["offset"] + " (+: large rise to the end wall)")
 
 
+def bin_errors(table: Any) -> np.ndarray | None:
+    """Standard error of each bin's ``c_l``, or ``None`` when the table cannot give one.
+
+    A column ``c_l_se`` is taken as it is; otherwise, from the particle counts
+    ``n_large`` and ``n_small`` of ``profile.csv``, the counting error
+    ``c (1 - c) sqrt(1/n_l + 1/n_s)`` (a binomial count of large among the bin's
+    particles carried to the volume fraction). Particles deposit in avalanches, so the
+    counting error is a lower bound. NaN where a bin lacks either species.
+    """
+    try:
+        if "c_l_se" in table:
+            return np.asarray(table["c_l_se"], dtype=float)
+        if "n_large" in table and "n_small" in table:
+            c = np.asarray(table["c_l"], dtype=float)
+            n_l = np.asarray(table["n_large"], dtype=float)
+            n_s = np.asarray(table["n_small"], dtype=float)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                se = c * (1.0 - c) * np.sqrt(1.0 / n_l + 1.0 / n_s)
+            return np.where((n_l > 0) & (n_s > 0), se, np.nan)
+    except TypeError:
+        return None
+    return None
+
+
+@styled
 def concentration_profiles(
     tables: Mapping[str, Any],
     ax: Axes | None = None,
     title: str | None = None,
+    centroids: Mapping[str, tuple[float, float]] | None = None,
+    sigmas: float = CLASS_Z,
 ) -> Axes:
     """Draw streamwise deposit profiles ``c_l,p`` against ``x/L``, one line per case.
+
+    Each case has its own colour and marker (:mod:`granmix.figures.style`), its bins
+    ``sigmas``-standard-error bars (:func:`bin_errors`), and its centroid with its
+    error bar in a strip above the axes, one row per case, so that neither the
+    centroids nor the title sit on each other or on the profiles.
 
     Parameters
     ----------
     tables : mapping of str to table
         Case label -> a table (``pandas.DataFrame`` or mapping of arrays) with columns
         ``"x_over_L"`` (bin centres divided by the heap length) and ``"c_l"`` (deposited
-        large-particle volume concentration per bin).  The centroid
-        ``xbar_l = sum(x c) / sum(c)`` is drawn as a vertical dashed line with a marker.
+        large-particle volume concentration per bin); optionally ``"c_l_se"`` or the
+        counts ``"n_large"`` and ``"n_small"`` of ``profile.csv`` for the error bars.
     ax : Axes, optional
         Where to draw.
     title : str, optional
-        Axes title.
+        Title, above the centroid strip.
+    centroids : mapping of str to (float, float), optional
+        Case label -> the measured ``(xbar_l, se)`` (``metrics.json``); a case without
+        one has its centroid ``xbar_l = sum(x c) / sum(c)`` from the bins, without an
+        error bar.
+    sigmas : float
+        Length of the error bars in standard errors.
 
     Returns
     -------
     Axes
+        The profiles' Axes (the centroid strip is a second Axes above it in a new
+        figure, an inset Axes above a given ``ax``).
     """
-    ax = _axes(ax)
+    from matplotlib.lines import Line2D
+
     if not tables:
         raise ConfigError("concentration_profiles: no table given")
+    rows = []
     for label, table in tables.items():
         try:
             x = np.asarray(table["x_over_L"], dtype=float)
@@ -379,21 +529,98 @@ def concentration_profiles(
             raise ConfigError(f"concentration_profiles: table {label!r} needs columns 'x_over_L' and 'c_l'") from err
         if x.shape != c.shape or x.ndim != 1:
             raise ConfigError(f"concentration_profiles: table {label!r}: x_over_L and c_l must be equal-length 1-D")
-        (line,) = ax.plot(x, c, marker=".", lw=1.3, label=label)
-        total = np.nansum(c)
-        if total > 0:
-            xbar = float(np.nansum(x * c) / total)
-            ax.axvline(xbar, color=line.get_color(), ls="--", lw=0.9)
-            ax.plot([xbar], [1.02], marker="v", color=line.get_color(), clip_on=False, transform=ax.get_xaxis_transform())
+        rows.append((label, x, c, bin_errors(table)))
+    n = len(rows)
+    strip_height = min(0.35, 0.045 * n + 0.06)  # of the profiles' height
+    if ax is None:
+        _, (strip, ax) = new_figure(2, 1, figsize=(6.4, 5.0 + 0.12 * n), sharex=True,
+                                    gridspec_kw={"height_ratios": [strip_height, 1.0]})
+    else:  # above the caller's axes: the caller leaves room for it
+        strip = ax.inset_axes((0.0, 1.03, 1.0, strip_height), sharex=ax)
+    widths = [float(np.nanmedian(np.diff(x))) if x.size > 1 else 0.05 for _, x, _, _ in rows]
+    dodge = 0.25 * min(widths) / max(n - 1, 1)  # bars of neighbouring cases side by side within a bin
+    have_bars = False
+    for k, (label, x, c, se) in enumerate(rows):
+        col, mk = colour(k), marker(k)
+        shift = (k - 0.5 * (n - 1)) * dodge
+        yerr = None if se is None else sigmas * se
+        have_bars = have_bars or (yerr is not None and bool(np.any(np.isfinite(yerr))))
+        ax.errorbar(x + shift, c, yerr=yerr, color=col, marker=mk, ms=4, lw=1.3, elinewidth=0.7, capsize=1.5,
+                    label=label)
+        given = (centroids or {}).get(label)
+        if given is not None:
+            xbar, xse = float(given[0]), float(given[1])
+        else:
+            total = np.nansum(c)
+            xbar, xse = (float(np.nansum(x * c) / total), float("nan")) if total > 0 else (float("nan"), float("nan"))
+        if np.isfinite(xbar):
+            strip.errorbar([xbar], [n - 1 - k], xerr=[sigmas * xse] if np.isfinite(xse) else None, color=col,
+                           marker=mk, ms=5, lw=0, elinewidth=1.0, capsize=2.0)
+    for a in (ax, strip):
+        a.axvline(0.5, color=GREY, lw=0.7, ls=":")
     ax.set_xlim(0.0, 1.0)
     ax.set_ylim(0.0, 1.0)
-    ax.set_xlabel(r"streamwise position $x/L$")
-    ax.set_ylabel(r"deposited concentration $c_{l,p}$")
+    ax.set_xlabel(LABELS["x_over_L"])
+    ax.set_ylabel(LABELS["c_lp"])
+    strip.set_ylim(-0.7, n - 0.3)
+    strip.set_yticks([])
+    strip.tick_params(axis="x", labelbottom=False)
+    strip.set_ylabel(r"$\bar{x}_l$", rotation=0, ha="right", va="center")
     if title is not None:
-        # pad: clear of the centroid markers drawn just above the axes
-        ax.set_title(title, fontsize=10, pad=10)
-    ax.legend(fontsize=8, title=r"dashed: centroid $\bar x_l$", title_fontsize=8)
+        strip.set_title(title)
+    handles, _ = ax.get_legend_handles_labels()
+    note = (rf"bars: {sigmas:g} se (bins: counting, a lower bound; $\bar{{x}}_l$: jackknife)" if have_bars
+            else rf"$\bar{{x}}_l$ bars: {sigmas:g} se (jackknife)")
+    handles.append(Line2D([], [], color="none", label=note))
+    handles.append(Line2D([], [], color=GREY, lw=0.7, ls=":", label=r"$x/L = 0.5$ (mixed)"))
+    legend_below(ax, handles, ncol=2 if n > 2 else 1)
     return ax
+
+
+def case_profiles(case_dirs: Sequence[str | Path], ax: Axes | None = None, title: str | None = None) -> Axes:
+    """Draw :func:`concentration_profiles` of analysed case directories.
+
+    Reads each directory's ``case.json`` (the label, ``R_d`` and ``R_rho``),
+    ``profile.csv`` (the bins and their counts) and ``metrics.json`` (the measured
+    centroid ``xbar_l`` and its jackknife error ``xbar_l_se``).
+
+    Parameters
+    ----------
+    case_dirs : sequence of path
+        Case directories written by ``granmix case`` and analysed.
+    ax : Axes, optional
+        Where to draw.
+    title : str, optional
+        Title (default: the feeds of the cases).
+
+    Returns
+    -------
+    Axes
+    """
+    import pandas as pd
+
+    from granmix.grids.cases import read_case
+    from granmix.runs.rundir import read_metrics
+
+    tables: dict[str, Any] = {}
+    centroids: dict[str, tuple[float, float]] = {}
+    feeds = set()
+    for d in case_dirs:
+        p = read_case(d)["params"]
+        feeds.add(float(p["feed.c_l"]))
+        label = rf"$R_d = {p['species.R_d']:g}$, $R_\rho = {p['species.R_rho']:g}$"
+        path = Path(d) / "profile.csv"
+        try:
+            tables[label] = pd.read_csv(path)
+        except FileNotFoundError as err:
+            raise ConfigError(f"{path}: no such file; run `granmix analyse {d}` first") from err
+        m = read_metrics(d, missing_ok=True)
+        xbar, se = m.get("xbar_l"), m.get("xbar_l_se")
+        if isinstance(xbar, (int, float)) and isinstance(se, (int, float)):
+            centroids[label] = (float(xbar), float(se))
+    if title is None:
+        title = "deposit profiles, feed $c_l = " + ", ".join(f"{f:g}" for f in sorted(feeds)) + "$"
+    return concentration_profiles(tables, ax=ax, title=title, centroids=centroids)
 
 
 def save_figure(ax: Axes, path: str | Path, dpi: int = 150) -> Path:
@@ -421,6 +648,7 @@ def save_figure(ax: Axes, path: str | Path, dpi: int = 150) -> Path:
 
     buf = io.BytesIO()
     fig: Any = ax.figure
-    fig.savefig(buf, format=fmt, dpi=dpi)
+    with figure_style():
+        fig.savefig(buf, format=fmt, dpi=dpi)
     write_bytes_atomic(p, buf.getvalue())
     return p

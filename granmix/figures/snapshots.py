@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from granmix.core.errors import AnalysisError
+from granmix.figures.style import LABELS, legend_below, new_figure, styled
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -179,6 +180,7 @@ def snapshot_image(
                     counts=counts, dump=frame.path)
 
 
+@styled
 def snapshot_figure(
     run_dir: str | Path,
     ax: Axes | None = None,
@@ -206,6 +208,7 @@ def snapshot_figure(
     -------
     Axes
     """
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     snap = snapshot_image(run_dir, dump=dump, pixels=pixels)
@@ -213,24 +216,23 @@ def snapshot_figure(
     scene, derived = data["scene"], data["derived"]
     x0, x1, z0, z1 = (100.0 * v for v in snap.extent)
     if ax is None:
-        import matplotlib.pyplot as plt
-
         aspect = (z1 - z0) / (x1 - x0)
-        _, ax = plt.subplots(figsize=(7.0, max(2.2, 7.0 * aspect + 1.0)), layout="constrained")
+        _, ax = new_figure(figsize=(7.0, max(2.6, 7.0 * aspect + 1.5)))
     ax.imshow(snap.image, extent=(x0, x1, z0, z1), origin="upper", interpolation="antialiased")
     b = derived["bottom"]
     W = 100.0 * float(derived["heap_length"])
     ax.plot([0.0, W], [100.0 * b["z_at_feed"], 100.0 * b["z_at_end"]], color="k", lw=0.8)
     ax.set_xlim(x0, x1)
     ax.set_ylim(z0, z1)
-    ax.set_xlabel("x (cm), feed wall at 0")
-    ax.set_ylabel("z (cm)")
+    ax.set_xlabel(LABELS["x_cm"])
+    ax.set_ylabel(LABELS["z_cm"])
     sp = scene["species"]
     if title is None:
         title = (rf"$R_d = {sp['R_d']:g}$, $R_\rho = {sp['R_rho']:g}$, feed $c_l = {scene['feed']['c_l']:g}$; "
-                 f"t = {snap.time_s:.2f} s, seen through the gap")
-    ax.set_title(title, fontsize=9)
-    handles = [Patch(facecolor=COLOURS[k], edgecolor="k", lw=0.4, label=f"{k} ({snap.counts.get(k, 0)})")
+                 rf"$t = {snap.time_s:.2f}$ s, seen through the gap")
+    ax.set_title(title)
+    handles: list[Any] = [Patch(facecolor=COLOURS[k], edgecolor="k", lw=0.4, label=f"{k} ({snap.counts.get(k, 0)} particles)")
                for k in ("large", "small") if k in snap.counts]
-    ax.legend(handles=handles, fontsize=8, loc="upper right", framealpha=0.85)
+    handles.append(Line2D([], [], color="k", lw=0.8, label="heap bottom"))
+    legend_below(ax, handles)
     return ax

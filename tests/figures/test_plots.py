@@ -98,9 +98,10 @@ def test_concentration_profiles_mark_the_centroid():
     x = (np.arange(20) + 0.5) / 20
     tables = {"R_rho = 1": {"x_over_L": x, "c_l": 0.1 + 0.2 * x}, "R_rho = 3": {"x_over_L": x, "c_l": 0.3 - 0.2 * x}}
     ax = plots.concentration_profiles(tables)
-    assert len(ax.get_lines()) == 6  # profile, centroid line and marker per case
+    assert len(ax.get_lines()) == 3  # a profile per case and x/L = 0.5
+    strip = [a for a in ax.figure.axes if a is not ax][0]  # the centroids, one row per case, above
     xbar = float(np.sum(x * (0.1 + 0.2 * x)) / np.sum(0.1 + 0.2 * x))
-    assert any(len(line.get_xdata()) == 2 and np.allclose(line.get_xdata(), [xbar, xbar]) for line in ax.get_lines())
+    assert any(np.allclose(line.get_xdata(), [xbar]) for line in strip.get_lines())
     with pytest.raises(ConfigError, match="needs columns"):
         plots.concentration_profiles({"bad": {"x": x}})
 
