@@ -34,7 +34,10 @@ TABLE_COLUMNS = ("axis", "point", "setting", "R_d", "R_rho", "c_l", "N", "heap",
 FLOWING_FACTOR = 0.1
 
 _TITLES = {"duration": "simulated duration (one run, analysed to each end time)",
-           "timestep": "time step N = t_c / dt", "scale": "heap size"}
+           "timestep": r"time step $N = t_c/\Delta t$", "scale": "heap size"}
+#: What the label at each point of an axis gives.
+_SETTING_NOTE = {"duration": r"labels: end time $t$ (s)", "timestep": r"labels: $N = t_c/\Delta t$",
+                 "scale": "labels: heap"}
 
 
 def plot_axis(table: "pd.DataFrame", axis: str, *, band: float = MIXED_BAND, sigmas: float = CLASS_Z,
@@ -42,51 +45,91 @@ def plot_axis(table: "pd.DataFrame", axis: str, *, band: float = MIXED_BAND, sig
     """Offset and error against run time for one axis; return the two Axes.
 
     Top: ``xbar_l - 0.5`` with ``sigmas``-standard-error bars, the ±band shaded, one
-    line per point, each setting labelled. Bottom: the deviation from the point's
-    reference setting and the uncertainty, on logarithmic axes, with the band. The
-    time axis is the CPU time of the run (s) when every row has one (on a shared machine
-    it is what the run would take alone on its cores), else the wall time (s).
+    line per point (colour and marker from :mod:`granmix.figures.style`), each setting
+    labelled where the label overlaps no other label, point or bar
+    (:func:`granmix.figures.style.place_labels`); a run without an uncertainty is
+    crossed out. Bottom: the deviation from the point's reference setting (filled) and
+    the uncertainty (open, dashed), on logarithmic axes, with the band. The time axis
+    is the CPU time of the run (s) when every row has one (on a shared machine it is
+    what the run would take alone on its cores), else the wall time (s). Legends sit
+    to the right of the axes.
     """
-    import matplotlib.pyplot as plt
+    from granmix.figures.style import figure_style
+
+    with figure_style():
+        return _plot_axis(table, axis, band, sigmas, ax)
+
+
+def _plot_axis(table: "pd.DataFrame", axis: str, band: float, sigmas: float, ax: Any) -> Any:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    from granmix.figures.style import GREY, LABELS, colour, legend_outside, marker, new_figure, place_labels
 
     if ax is None:
-        fig, ax = plt.subplots(2, 1, figsize=(6.4, 6.8), sharex=True)
+        _, ax = new_figure(2, 1, figsize=(8.2, 6.8), sharex=True)
     top, bottom = ax
     sub = table[(table["axis"] == axis) & table["offset"].notna()]
     use_cpu = len(sub) > 0 and bool(sub["cpu_s"].notna().all())
     time_col = "cpu_s" if use_cpu else "wall_s"
+    top_handles: list[Any] = [Patch(color="0.85", label=f"mixed band ±{band:g}")]
+    labels: list[tuple[float, float, str, str, float]] = []
+    lines: list[tuple[list[float], list[float]]] = []
+    crossed = False
     for k, (point, g) in enumerate(sub.groupby("point")):
-        colour = f"C{k}"
+        col, mk = colour(k), marker(k)
         w = g[time_col].astype(float)
-        top.errorbar(w, g["offset"], yerr=sigmas * g["uncertainty"].astype(float), marker="o", color=colour,
-                     capsize=3, label=point)
         se = g["uncertainty"].astype(float)
-        for x, y, s, u in zip(w, g["offset"], g["setting"], se):
-            text = f"{s:g}" if isinstance(s, (int, float)) else str(s)
+        top.errorbar(w, g["offset"], yerr=sigmas * se, marker=mk, color=col, label=str(point))
+        lines.append((list(w), list(g["offset"].astype(float))))
+        for x, y, s, u in zip(w, g["offset"].astype(float), g["setting"], se):
+            text = _setting_text(s)
             if not math.isfinite(u):  # e.g. a bed that never came to rest: no measurable deposit
-                text += " (no uncertainty)"
                 top.plot([x], [y], marker="x", ms=10, color="k", zorder=5)
-            top.annotate(text, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color=colour)
+                crossed = True
+            labels.append((float(x), float(y), text, col, sigmas * float(u)))
         dev = g["deviation"].abs().astype(float).where(g["deviation"].abs() > 0)
-        bottom.plot(w, dev, marker="o", color=colour, label=f"{point}: |offset - reference|")
-        bottom.plot(w, g["uncertainty"].astype(float), marker="s", ls="--", color=colour, mfc="none",
-                    label=f"{point}: uncertainty")
-    top.axhspan(-band, band, color="0.85", zorder=0, label=f"mixed band ±{band:g}")
+        bottom.plot(w, dev, marker=mk, color=col)
+        bottom.plot(w, se, marker=mk, ls="--", color=col, mfc="none")
+    top.axhspan(-band, band, color="0.85", zorder=0)
     top.axhline(0, color="0.5", lw=0.5)
-    top.set_ylabel(f"xbar_l - 0.5 (bars: {sigmas:g} se)")
-    top.set_title(_TITLES[axis], fontsize=9)
-    top.legend(fontsize=7)
-    bottom.axhline(band, color="k", lw=0.8, ls=":", label=f"band {band:g}")
+    top.set_ylabel(LABELS["offset"] + f" (bars: {sigmas:g} se)")
+    top.set_title(_TITLES[axis])
+    handles, _ = top.get_legend_handles_labels()
+    top_handles = handles + top_handles
+    if crossed:
+        top_handles.append(Line2D([], [], marker="x", ms=8, ls="", color="k", label="no uncertainty"))
+    top_handles.append(Line2D([], [], color="none", label=_SETTING_NOTE[axis]))
+    legend_outside(top, top_handles, title="point")
+    bottom.axhline(band, color="k", lw=0.8, ls=":")
+    bottom_handles = [
+        Line2D([], [], color=GREY, marker="o", label=r"$|\bar{x}_l - \bar{x}_{l,\mathrm{ref}}|$"),
+        Line2D([], [], color=GREY, marker="o", mfc="none", ls="--", label="standard error"),
+        Line2D([], [], color="k", lw=0.8, ls=":", label=f"band {band:g}"),
+    ]
     if sigmas > 0:
-        bottom.axhline(band / sigmas, color="k", lw=0.8, ls="-.", label=f"largest uncertainty {band / sigmas:g}")
+        bottom.axhline(band / sigmas, color="k", lw=0.8, ls="-.")
+        bottom_handles.append(Line2D([], [], color="k", lw=0.8, ls="-.",
+                                     label=f"largest uncertainty {band / sigmas:g}"))
     bottom.set_xscale("log")
     bottom.set_yscale("log")
     ranks = sorted(set(int(r) for r in sub["ranks"])) if len(sub) else [1]
-    what = "CPU time" if use_cpu else "wall time"
-    bottom.set_xlabel(f"{what} of the run (s), {', '.join(map(str, ranks))} core(s) per run")
-    bottom.set_ylabel("error measure")
-    bottom.legend(fontsize=6, ncol=2)
+    cores = ", ".join(map(str, ranks))
+    bottom.set_xlabel(LABELS["cpu_time" if use_cpu else "wall_time"] + f", {cores} core(s) per run")
+    bottom.set_ylabel("error of " + r"$\bar{x}_l$")
+    legend_outside(bottom, bottom_handles, title="colour: point")
+    if labels:
+        xs, ys, texts, cols, errs = zip(*labels)
+        place_labels(top, xs, ys, texts, cols, yerr=errs, lines=lines)
     return top, bottom
+
+
+def _setting_text(setting: Any) -> str:
+    """A setting as its label: numbers (also read back from the CSV as text) by ``g``."""
+    try:
+        return f"{float(setting):g}"
+    except (TypeError, ValueError):
+        return str(setting)
 
 
 def markdown_table(table: "pd.DataFrame") -> str:
@@ -127,7 +170,6 @@ def _figures(table: "pd.DataFrame", study: Study, out: Path) -> list[str]:
             continue
         top, _ = plot_axis(table, axis, band=study.band, sigmas=study.sigmas)
         fig = top.figure
-        fig.tight_layout()
         for ext in ("png", "pdf"):
             path = out / f"accuracy-{axis}.{ext}"
             save_figure(top, path, dpi=150)

@@ -2,8 +2,8 @@
 
 :func:`report_text` writes the point fits with their form tests, the equilibrium
 concentrations, the surfaces, the surface against every point, the seed repeats, the
-sensitivity to the selection, the physics anchors and the cost; :func:`plot_fits` draws
-one panel per point. Both read the result of
+sensitivity to the selection, the physics anchors and the cost; :func:`fits_figure` draws
+one panel per point (:func:`plot_fits` writes it). Both read the result of
 :func:`granmix.studies.calibration.build.analyse_table`.
 """
 
@@ -87,38 +87,64 @@ def report_text(cfg: Mapping[str, Any], result: Mapping[str, Any], costs: "pd.Da
 
 
 def plot_fits(result: Mapping[str, Any], path: str | Path) -> Path:
-    """One panel per point: measured bins with errors, the point fit and the surface's curve."""
+    """Write :func:`fits_figure` to ``path`` (PNG or PDF) and close it."""
     import matplotlib
 
     matplotlib.use("agg")
     import matplotlib.pyplot as plt
+
+    from granmix.figures.plots import save_figure
+
+    fig = fits_figure(result)
+    p = save_figure(fig.axes[0], path, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def fits_figure(result: Mapping[str, Any]) -> Any:
+    """One panel per point: measured bins with errors, the point fit and the surface's curve.
+
+    Drawn in the shared style (:mod:`granmix.figures.style`): ``w_l/(gamma_dot d_s)``
+    against the local ``c_l`` with each bin's standard-error bar, the point fit and
+    the surface's curve in two palette colours, one legend below the panels. Returns
+    the Figure.
+    """
+    from granmix.figures.style import figure_style
+
+    with figure_style():
+        return _fits_figure(result)
+
+
+def _fits_figure(result: Mapping[str, Any]) -> Any:
+    from matplotlib.lines import Line2D
+
+    from granmix.figures.style import GREY, LABELS, PALETTE, new_figure
 
     fits, sel = result["fits"], result["selected"]
     s1, s2 = result["surfaces"]
     n = len(fits)
     cols = min(4, n)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False, sharex=True)
+    fig, axes = new_figure(rows, cols, figsize=(3.2 * cols, 2.6 * rows + 0.5), squeeze=False, sharex=True)
     c = np.linspace(0, 1, 101)
+    fit_colour, surface_colour = PALETTE[1], PALETTE[0]
     for ax, (_, r) in zip(axes.ravel(), fits.iterrows()):
         g = sel[(sel["role"] == r["role"]) & (sel["R_d"] == r["R_d"]) & (sel["R_rho"] == r["R_rho"])]
-        ax.errorbar(g["c_l"], g["y_fit"], yerr=g["y_se"], fmt=".", ms=3, lw=0.6, color="0.4")
-        ax.plot(c, (1 - c) * (r["C_1"] + r["C_2"] * c), color="C3", label="point fit")
+        ax.errorbar(g["c_l"], g["y_fit"], yerr=g["y_se"], fmt=".", ms=3, lw=0.6, color=GREY, capsize=0)
+        ax.plot(c, (1 - c) * (r["C_1"] + r["C_2"] * c), color=fit_colour)
         a1, _ = s1.predict(r["R_d"], r["R_rho"])
         a2, _ = s2.predict(r["R_d"], r["R_rho"])
-        ax.plot(c, (1 - c) * (float(a1) + float(a2) * c), color="C0", ls="--", label="surface")
+        ax.plot(c, (1 - c) * (float(a1) + float(a2) * c), color=surface_colour, ls="--")
         ax.axhline(0, color="k", lw=0.5)
-        ax.set_title(f"{r['role']} R_d={r['R_d']:g} R_rho={r['R_rho']:g}", fontsize=8)
+        ax.set_title(rf"{r['role']}: $R_d = {r['R_d']:g}$, $R_\rho = {r['R_rho']:g}$", fontsize=8)
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
-    axes[0, 0].legend(fontsize=7)
     for ax in axes[-1]:
-        ax.set_xlabel("local c_l")
+        ax.set_xlabel(LABELS["c_l"])
     for ax in axes[:, 0]:
-        ax.set_ylabel("w_l / (gamma_dot d_s)")
-    fig.tight_layout()
-    from granmix.figures.plots import save_figure
-
-    p = save_figure(axes[0, 0], path, dpi=110)
-    plt.close(fig)
-    return p
+        ax.set_ylabel(r"$w_l/(\dot\gamma\, d_s)$")
+    handles = [Line2D([], [], color=GREY, marker=".", ls="", label="measured bins (bars: 1 se)"),
+               Line2D([], [], color=fit_colour, label=r"point fit $(1 - c_l)(C_1 + C_2 c_l)$"),
+               Line2D([], [], color=surface_colour, ls="--", label=r"surface $C_1(R_d, R_\rho)$, $C_2(R_d, R_\rho)$")]
+    fig.legend(handles=handles, loc="outside lower center", ncols=3)
+    return fig
