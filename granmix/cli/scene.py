@@ -35,7 +35,25 @@ def _render(args: argparse.Namespace) -> int:
 
     out = render(args.scene, args.output, overrides=_parse_set(args.set))
     print(out)
+    _report_contact_delivery(out)
     return 0
+
+
+def _report_contact_delivery(out: Any) -> None:
+    """Say on stderr what the scene's contacts deliver at its time step (stdout stays the path)."""
+    import sys
+
+    from granmix.runs.rundir import load_run
+
+    scene, derived = load_run(out)
+    d, con = derived.get("contact_delivery"), scene["contacts"]
+    if not d:
+        return
+    print(f"contacts at N = t_c/dt = {d['steps_per_collision']} (every type pair and the walls): t_c delivered "
+          f"{d['t_c_s']:.4g} s ({d['t_c_s'] / con['t_c'] - 1:+.1%}), e delivered {d['restitution']:.4g} on average over "
+          f"contact phases ({d['restitution'] / con['restitution'] - 1:+.1%}), {d['restitution_worst_phase']:.4g} at the "
+          f"worst phase; built from e = {d['input_restitution']:.4g} (contacts.restitution_target: {d['target']})",
+          file=sys.stderr)
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -81,7 +81,7 @@ def _layer_frames(
 
     dt, z0 = derived["dt"], derived["base"]["top"]
     vol_of_type = {int(t): math.pi / 6.0 * v["diameter"] ** 3 for t, v in derived["types"].items()}
-    large_type = next(int(t) for t, v in derived["types"].items() if v["species"] == "large")
+    large_types = [int(t) for t, v in derived["types"].items() if v["species"] == "large"]
     files = dump_files(run_dir)
     if not files:
         raise AnalysisError(f"{run_dir}: no dump files in post/")
@@ -94,7 +94,7 @@ def _layer_frames(
         keep = typ != derived["wall_type"]
         typ = typ[keep]
         volume = np.vectorize(vol_of_type.get, otypes=[float])(typ) if typ.size else np.zeros(0)
-        fk = frame_kinematics(fr["x"][keep], fr["z"][keep], fr["vx"][keep], fr["vz"][keep], typ == large_type,
+        fk = frame_kinematics(fr["x"][keep], fr["z"][keep], fr["vx"][keep], fr["vz"][keep], np.isin(typ, large_types),
                               volume, (z0, 0.0), along_edges, normal_edges, timestep=fr.timestep)
         frames.append((t, fk))
     if not frames:

@@ -51,7 +51,7 @@ MAX_INSERTION_SHORTFALL = 0.02
 LOG_TAIL_LINES = 40
 
 _THERMO = re.compile(r"^\s*(\d+)\s+(\d+)\s+(\S+)\s+(\S+)\s*$")
-_INSERTED = re.compile(r"inserted (\d+) particle templates \(mass (\S+)\) at step (\d+)")
+_INSERTED = re.compile(r"Particle insertion (\S+): inserted (\d+) particle templates \(mass (\S+)\) at step (\d+)")
 _TOTAL = re.compile(r"a total of (\d+) particle templates \(mass (\S+)\) inserted so far")
 _LOOP = re.compile(r"^Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 _SPLIT = re.compile(r"^(Pair|Neigh|Comm|Outpt|Modify|Other)\s+time \(%\) = (\S+)")
@@ -152,13 +152,26 @@ class LogMonitor:
         self.failure: str | None = None
         self.step = 0
         self.atoms = 0
-        self.total_inserted = 0
-        self.total_mass = 0.0
+        # A feed that rises inserts with one fix per stage, each counting its own total:
+        # the latest total of each fix, in log order (a resumed process restores its
+        # fix's total from the restart file; a stage re-done after a resume replaces it).
+        self.inserted_by_fix: dict[str, tuple[int, float]] = {}
+        self._inserting: str | None = None
         self.last_insert_step = -1
         self.loop: dict[str, float] = {}
         self.split: dict[str, float] = {}
         self.dangerous_builds = 0
         self.thermo: list[tuple[int, int]] = []
+
+    @property
+    def total_inserted(self) -> int:
+        """Particles inserted by every insertion fix the log has seen."""
+        return sum(n for n, _ in self.inserted_by_fix.values())
+
+    @property
+    def total_mass(self) -> float:
+        """Mass inserted by every insertion fix the log has seen, kg."""
+        return sum(m for _, m in self.inserted_by_fix.values())
 
     def feed(self, line: str) -> None:
         self.tail.append(line.rstrip("\n"))
@@ -177,9 +190,10 @@ class LogMonitor:
                 self.failure = f"a thermo value is not finite at step {self.step}: {text}"
             return
         if (m := _INSERTED.search(text)) is not None:
-            self.last_insert_step = int(m.group(3))
-        elif (m := _TOTAL.search(text)) is not None:
-            self.total_inserted, self.total_mass = int(m.group(1)), float(m.group(2))
+            self._inserting = m.group(1).rstrip(":")
+            self.last_insert_step = int(m.group(4))
+        elif (m := _TOTAL.search(text)) is not None and self._inserting is not None:
+            self.inserted_by_fix[self._inserting] = (int(m.group(1)), float(m.group(2)))
         elif (m := _LOOP.match(text)) is not None:
             self.loop = {"loop_time_s": float(m.group(1)), "procs": int(m.group(2)), "steps": int(m.group(3)), "atoms": int(m.group(4))}
         elif (m := _SPLIT.match(text)) is not None:
@@ -317,7 +331,7 @@ def _segment(out: Path, scene: dict[str, Any], derived: dict[str, Any], begin: t
         infile = INPUT
     else:
         text = render_input(scene, derived, resume_from=None if restart is None else str(restart.relative_to(out)),
-                            segment=plan)
+                            segment=plan, start_step=start)
         infile = write_resume_input(out, text).name
     cmd = launcher_command(ranks, mpi, liggghts, infile)
     seg = LogMonitor(target)
@@ -343,13 +357,17 @@ def _segment(out: Path, scene: dict[str, Any], derived: dict[str, Any], begin: t
 def _finish_run(out: Path, scene: dict[str, Any], derived: dict[str, Any], seg: LogMonitor | None,
                 segments: list[dict[str, Any]], ranks: int, decisions: list[Decision]) -> dict[str, Any]:
     """Check the feed, compress the dumps and write ``run.json``; return its content."""
-    if seg is None:  # resumed after the last segment had already ended: read its log again
-        seg = LogMonitor(int(derived["steps_total"]))
-        for line in read_log_lines(out):
-            seg.feed(line)
+    # the feed's totals come from the whole log: a rising feed's earlier stages were
+    # counted by earlier engine processes (and after a resume, the last segment is
+    # read again)
+    whole = LogMonitor(int(derived["steps_total"]))
+    for line in read_log_lines(out):
+        whole.feed(line)
+    if seg is None:
+        seg = whole
     decisions = saved_decisions(out) if decisions else decisions  # those of earlier invocations too
     stopped = next((d for d in decisions if d.stop), None)
-    expected = _check_feed(out, derived, seg)
+    expected = _check_feed(out, derived, whole)
     if scene["outputs"]["compress_dumps"]:
         compress_dumps(out / "post")
     result: dict[str, Any] = {
@@ -360,8 +378,8 @@ def _finish_run(out: Path, scene: dict[str, Any], derived: dict[str, Any], seg: 
         "simulated_time_s": seg.step * derived["dt"],
         "segments": segments,
         "particles": seg.atoms,
-        "inserted_particles": seg.total_inserted,
-        "inserted_mass_kg": seg.total_mass,
+        "inserted_particles": whole.total_inserted,
+        "inserted_mass_kg": whole.total_mass,
         "expected_mass_kg": expected,
         "dangerous_builds": seg.dangerous_builds,
         "last_segment": {**seg.loop, "split_percent": seg.split},

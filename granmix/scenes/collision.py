@@ -129,7 +129,8 @@ def plan_collision(
     >>> setup.pair, setup.wall, len(setup.particles), len(setup.spectator)
     (('large', 'wall'), 'primitive', 1, 1)
     """
-    by_species = {s["species"]: s for s in derived["species"]}
+    # with a size spread a species has several types: its nominal size stands for it
+    by_species = {s["species"]: s for s in derived["species"] if s.get("size_offset", 0.0) == 0.0}
     for name in pair:
         if name != "wall" and name not in by_species:
             raise ConfigError(f"pair {pair}: species {name!r} is not in this scene (present: {', '.join(by_species)})")

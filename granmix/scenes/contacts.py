@@ -154,3 +154,116 @@ def type_matrix(
                 row.append(pair_constants(particle, None, t_c=t_c, restitution=restitution, kt_over_kn=kt_over_kn))
         matrix.append(row)
     return matrix
+
+
+#: Contact phases :func:`delivered_contact` averages over (where in a time step the
+#: contact begins; in a heap contacts begin at every phase alike).
+DELIVERED_PHASES = 32
+
+
+@dataclass(frozen=True)
+class DeliveredContact:
+    """What the time-stepped binary collision delivers (the engine's integrator, replicated).
+
+    Attributes
+    ----------
+    t_c : float
+        Contact duration, s, mean over contact phases.
+    restitution : float
+        Normal restitution coefficient, mean over contact phases.
+    restitution_worst : float
+        The lowest over the phases (the stability battery's engine measurement
+        reports that one).
+    steps_per_collision : int
+        ``N = t_c / dt`` of the scene.
+    """
+
+    t_c: float
+    restitution: float
+    restitution_worst: float
+    steps_per_collision: int
+
+
+def _stepped_collision(omega_sq: float, gamma: float, dt: float, phase: float) -> tuple[float, float]:
+    """Duration (in units of dt) and restitution of one head-on collision, velocity Verlet.
+
+    The relative motion of the pair as LIGGGHTS' ``nve/sphere`` integrates it: a half
+    kick, a drift, the force from the new overlap and the half-step velocity (the
+    ``hooke/stiffness`` dashpot acts on that velocity; the force may pull, LIGGGHTS'
+    default without ``limitForce``), a half kick. Contact begins ``phase`` of a step
+    after the first position. Units: approach speed 1, ``omega_sq`` = k_n / m_eff (1/s^2),
+    ``gamma`` = gamma_n (1/s).
+    """
+    x, v, a = -phase * dt, 1.0, 0.0  # overlap, its rate; no force before contact
+    steps, touched, first, last = 0, False, 0.0, 0.0
+    prev_x = x
+    while steps < 100_000:
+        v_half = v + 0.5 * dt * a
+        prev_x, x = x, x + dt * v_half
+        a = -omega_sq * x - gamma * v_half if x > 0.0 else 0.0
+        v = v_half + 0.5 * dt * a
+        steps += 1
+        if x > 0.0 and not touched:
+            touched, first = True, steps - 1 + (-prev_x) / (x - prev_x)
+        elif touched and x <= 0.0:
+            last = steps - 1 + prev_x / (prev_x - x)
+            return last - first, -v
+    raise ConfigError(f"a binary collision at omega^2 = {omega_sq:.4g} 1/s^2, gamma = {gamma:.4g} 1/s did not end")
+
+
+def delivered_contact(t_c: float, restitution: float, steps_per_collision: int, *,
+                      phases: int = DELIVERED_PHASES) -> DeliveredContact:
+    """Contact duration (s) and restitution a scene's constants deliver at its time step.
+
+    The constants of :func:`pair_constants` make a continuous-time collision last
+    ``t_c`` (s) and end with ``restitution``; stepped at ``dt = t_c / N`` the collision
+    is shorter and loses more energy. Both depend only on ``restitution`` and ``N``,
+    the same for every type pair and the walls (``k_n`` scales with the pair's
+    effective mass). ``docs/stability.md`` measured the engine's: ``t_c`` 3.3 % short
+    and ``e`` 18 % low at ``N = 20`` for ``e = 0.2``, the worst over contact phases;
+    averaged over phases ``e`` is 8.5 % low.
+
+    >>> d = delivered_contact(5e-4, 0.2, 20)
+    >>> round(d.t_c / 5e-4 - 1, 3), round(d.restitution / 0.2 - 1, 3), round(d.restitution_worst / 0.2 - 1, 3)
+    (-0.033, -0.085, -0.186)
+    >>> round(delivered_contact(5e-4, 0.2, 1000).restitution, 3)
+    0.2
+    """
+    log_e = math.log(restitution)
+    omega_sq = (math.pi**2 + log_e**2) / t_c**2
+    gamma = -2.0 * log_e / t_c
+    dt = t_c / steps_per_collision
+    runs = [_stepped_collision(omega_sq, gamma, dt, (k + 0.5) / phases) for k in range(phases)]
+    return DeliveredContact(t_c=sum(r[0] for r in runs) / phases * dt, restitution=sum(r[1] for r in runs) / phases,
+                            restitution_worst=min(r[1] for r in runs), steps_per_collision=steps_per_collision)
+
+
+def input_restitution(target: float, steps_per_collision: int) -> float:
+    """The restitution to build the constants from so that ``N`` steps per collision deliver ``target``.
+
+    The stepped collision dissipates more than its constants say
+    (:func:`delivered_contact`); this solves ``delivered(e_in, N) = target`` for
+    ``e_in`` (Brent's method), so ``contacts.restitution_target: delivered`` gives the
+    asked ``e`` in the engine. The contact duration the constants then deliver is
+    :func:`delivered_contact` of ``e_in``.
+
+    Raises
+    ------
+    ConfigError
+        When even ``e_in = 1`` (no damping) delivers less than ``target`` at this ``N``.
+
+    >>> e_in = input_restitution(0.2, 20)
+    >>> round(e_in, 3), round(delivered_contact(5e-4, e_in, 20).restitution, 4)
+    (0.239, 0.2)
+    """
+    from scipy.optimize import brentq
+
+    def miss(e_in: float) -> float:
+        return delivered_contact(1.0, e_in, steps_per_collision).restitution - target
+
+    hi = 1.0 - 1e-9
+    if miss(hi) < 0.0:
+        raise ConfigError(f"restitution {target!r} cannot be delivered at N = t_c/dt = {steps_per_collision}: "
+                          f"even undamped contacts deliver {miss(hi) + target:.4g}; raise run.steps_per_collision")
+    # stepping only dissipates: the input lies between the target and 1
+    return float(brentq(miss, target, hi, xtol=1e-10))

@@ -19,7 +19,8 @@ from granmix.scenes.contacts import type_matrix
 
 #: Dump columns the analysis reads (see docs/run-directory.md).
 DUMP_COLUMNS: tuple[str, ...] = ("id", "type", "x", "y", "z", "vx", "vz")
-#: Relative size offsets of the discrete sizes that stand for a spread species.
+#: Relative size offsets of the discrete sizes that stand for a spread species, in
+#: units of the half-width ``size_spread``: the sizes run from ``d (1 - s)`` to ``d (1 + s)``.
 SPREAD_OFFSETS: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0)
 
 
@@ -76,7 +77,22 @@ def mass_fraction_large(c_l: float, rho_l: float, rho_s: float) -> float:
 
 
 def feed_species(scene: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """The species present in the feed, each with its LIGGGHTS type and templates."""
+    """The particle types of the feed, each with its LIGGGHTS type and template.
+
+    One type per species, or with a size spread (``species.size_spread = s > 0``) one
+    type per discrete size ``d (1 + s k)``, ``k`` in :data:`SPREAD_OFFSETS`, each with
+    an equal share of its species' volume: every size then gets the contact constants
+    of its own mass (:func:`engine_block`), so each type pair collides with the
+    scene's ``t_c`` and ``e``. Each entry has ``species``, ``diameter`` (m, the size
+    itself), ``nominal_diameter`` (m, the species'), ``size_offset`` ``k``, ``density``
+    (kg/m^3), ``volume_fraction`` and ``mass_fraction`` in the feed, ``type`` and
+    ``templates`` (one: radius m, mass fraction).
+
+    >>> scene = {"species": {"d_s": 0.002, "R_d": 1.5, "R_rho": 1.0, "rho_s": 1000.0, "size_spread": 0.1},
+    ...          "feed": {"c_l": 0.5}}
+    >>> [(t["type"], t["species"], round(t["diameter"] * 1e3, 2)) for t in feed_species(scene)][3:7]
+    [(4, 'small', 2.1), (5, 'small', 2.2), (6, 'large', 2.7), (7, 'large', 2.85)]
+    """
     sp, c_l = scene["species"], scene["feed"]["c_l"]
     rho_l = sp["R_rho"] * sp["rho_s"]
     w_l = mass_fraction_large(c_l, rho_l, sp["rho_s"])
@@ -84,16 +100,42 @@ def feed_species(scene: Mapping[str, Any]) -> list[dict[str, Any]]:
         {"species": "small", "diameter": sp["d_s"], "density": sp["rho_s"], "volume_fraction": 1.0 - c_l, "mass_fraction": 1.0 - w_l},
         {"species": "large", "diameter": sp["R_d"] * sp["d_s"], "density": rho_l, "volume_fraction": c_l, "mass_fraction": w_l},
     ]
-    present = [s for s in candidates if s["volume_fraction"] > 0.0]
     spread = sp["size_spread"]
     offsets = SPREAD_OFFSETS if spread > 0 else (0.0,)
-    for atom_type, s in enumerate(present, start=1):
-        s["type"] = atom_type
-        s["templates"] = [
-            {"radius": 0.5 * s["diameter"] * (1.0 + 0.5 * spread * k), "mass_fraction": s["mass_fraction"] / len(offsets)}
-            for k in offsets
-        ]
-    return present
+    types: list[dict[str, Any]] = []
+    for s in (c for c in candidates if c["volume_fraction"] > 0.0):
+        for k in offsets:
+            d = s["diameter"] * (1.0 + spread * k)
+            types.append({**s, "diameter": d, "nominal_diameter": s["diameter"], "size_offset": k,
+                          "volume_fraction": s["volume_fraction"] / len(offsets),
+                          "mass_fraction": s["mass_fraction"] / len(offsets)})
+    for atom_type, t in enumerate(types, start=1):
+        t["type"] = atom_type
+        t["templates"] = [{"radius": 0.5 * t["diameter"], "mass_fraction": t["mass_fraction"]}]
+    return types
+
+
+def contact_delivery(contacts: Mapping[str, Any], steps_per_collision: int) -> dict[str, Any]:
+    """The restitution the constants are built from, and what the time step delivers.
+
+    ``input_restitution`` is ``contacts.restitution`` itself (``restitution_target:
+    nominal``) or the one that delivers it at ``N = steps_per_collision``
+    (``delivered``, :func:`granmix.scenes.contacts.input_restitution`). ``t_c_s`` (s),
+    ``restitution`` (mean over contact phases) and ``restitution_worst_phase`` are what
+    a binary collision delivers at ``N``: the same for every type pair and the walls.
+
+    >>> d = contact_delivery({"t_c": 5e-4, "restitution": 0.2, "restitution_target": "nominal"}, 20)
+    >>> d["input_restitution"], round(d["restitution"], 3), round(d["t_c_s"] * 1e3, 3)
+    (0.2, 0.184, 0.484)
+    """
+    from granmix.scenes.contacts import delivered_contact, input_restitution
+
+    target = contacts.get("restitution_target", "nominal")
+    e = float(contacts["restitution"])
+    e_in = input_restitution(e, steps_per_collision) if target == "delivered" else e
+    got = delivered_contact(float(contacts["t_c"]), e_in, steps_per_collision)
+    return {"target": target, "input_restitution": e_in, "steps_per_collision": steps_per_collision,
+            "t_c_s": got.t_c, "restitution": got.restitution, "restitution_worst_phase": got.restitution_worst}
 
 
 def engine_block(scene: Mapping[str, Any], species: list[dict[str, Any]]) -> dict[str, Any]:
@@ -121,7 +163,8 @@ def engine_block(scene: Mapping[str, Any], species: list[dict[str, Any]]) -> dic
         return max(1, round(interval / dt))
 
     masses = [sphere_mass(s["diameter"], s["density"]) for s in species]
-    matrix = type_matrix(masses, t_c=con["t_c"], restitution=con["restitution"], kt_over_kn=con["kt_over_kn"])
+    delivery = contact_delivery(con, int(run["steps_per_collision"]))
+    matrix = type_matrix(masses, t_c=con["t_c"], restitution=delivery["input_restitution"], kt_over_kn=con["kt_over_kn"])
     n_types = len(species) + 1
     wall_type = n_types
     friction = [
@@ -135,6 +178,7 @@ def engine_block(scene: Mapping[str, Any], species: list[dict[str, Any]]) -> dic
         "masses": masses,
         "contacts": [[vars(c) for c in row] for row in matrix],
         "friction": friction,
+        "contact_delivery": delivery,
         "dt": dt,
         "steps_total": math.ceil(run["duration"] / dt - 1e-9),
         "dump_every": every(run["dump_interval"]),
@@ -177,6 +221,7 @@ def render_input(
     *,
     resume_from: str | None = None,
     segment: Mapping[str, Any] | None = None,
+    start_step: int = 0,
 ) -> str:
     """Text of the LIGGGHTS input for a scene.
 
@@ -192,6 +237,10 @@ def render_input(
         segment runs to, where it writes ``restart/segment.<end_step>.bin`` and prints
         ``granmix segment end <end_step>``; ``include``, a commands file (relative to the
         run directory) applied after a zero-step setup run, or None.
+    start_step : int
+        The step the input starts at (that of ``resume_from``; 0 for a fresh start):
+        a scene whose feed rises (``derived["feed_stages"]``) sets up the stage that
+        holds it and switches to each later stage this process reaches (``feed_legs``).
 
     The template is ``derived["template"]``, so other scene kinds that extend
     ``base.liggghts.j2`` reuse the runner and its resume logic unchanged.
@@ -199,4 +248,35 @@ def render_input(
     template = environment().get_template(derived["template"])
     # run directories rendered before the derived block carried gravity had 9.81 written in
     derived = {"gravity": GRAVITY, **derived}
-    return template.render(scene=scene, d=derived, resume_from=resume_from, segment=segment)
+    end_step = int(segment["end_step"]) if segment else int(derived["steps_total"])
+    legs = feed_legs(derived.get("feed_stages") or [], start_step, end_step)
+    return template.render(scene=scene, d=derived, resume_from=resume_from, segment=segment, feed_legs=legs)
+
+
+def feed_legs(stages: list[Mapping[str, Any]], start_step: int, end_step: int) -> list[dict[str, Any]]:
+    """The feed stages one engine process passes through, from ``start_step`` to ``end_step``.
+
+    Each leg is its stage (``start_step``, ``z_lo``, ``z_hi`` m, ``seed``) with its index
+    ``k``, ``switch_step``, the step at which the process puts it in place (its own
+    start, or ``start_step`` for the stage the process starts in), and the LIGGGHTS ids
+    of its insertion fix and region (``ins``/``feedreg`` for the first stage, so that a
+    restart written in it restores the insertion's state; ``ins<k>``/``feedreg<k>``
+    after). An empty list when the scene's feed does not rise.
+
+    >>> st = [{"start_step": 0}, {"start_step": 100}, {"start_step": 200}]
+    >>> [(g["k"], g["switch_step"]) for g in feed_legs(st, 150, 300)]
+    [(1, 150), (2, 200)]
+    >>> [g["k"] for g in feed_legs(st, 0, 200)]
+    [0, 1]
+    """
+    legs: list[dict[str, Any]] = []
+    for k, stage in enumerate(stages):
+        nxt = stages[k + 1]["start_step"] if k + 1 < len(stages) else None
+        if nxt is not None and nxt <= start_step:
+            continue
+        if stage["start_step"] >= end_step and legs:
+            break
+        suffix = "" if k == 0 else str(k)
+        legs.append({**stage, "k": k, "switch_step": max(int(stage["start_step"]), start_step),
+                     "fix_id": f"ins{suffix}", "region_id": f"feedreg{suffix}"})
+    return legs

@@ -38,9 +38,13 @@ class HeapGeometry:
     margin : float
         Overhang of the box beyond the walls.
     feed_lo, feed_hi : tuple of float
-        Corners of the feed insertion region.
+        Corners of the feed insertion region at the end of the run, its highest place
+        (the region rises with the heap: :func:`feed_stages`).
     heap_rise : float
         Largest expected thickness of the deposit at the end of the run.
+    feed_z_start : float
+        Height of the feed region's lower face at the start of the run, m: the highest
+        expected surface at the feed wall of a bare bottom plus the drop height.
     """
 
     width: float
@@ -54,6 +58,7 @@ class HeapGeometry:
     feed_lo: tuple[float, float, float]
     feed_hi: tuple[float, float, float]
     heap_rise: float
+    feed_z_start: float
 
     def bottom_height(self, x: float) -> float:
         """Height of the bottom plane at streamwise position ``x`` (m), m."""
@@ -95,6 +100,7 @@ def heap_geometry(
     duration: float,
     d_max: float,
     feed_height: float,
+    drop_height: float,
 ) -> HeapGeometry:
     """Lay out the heap box, bottom and feed region.
 
@@ -116,14 +122,17 @@ def heap_geometry(
         Largest particle diameter, m.
     feed_height : float
         Height of the feed region, m (see :func:`feed_region_height`).
+    drop_height : float
+        Height of the feed region's lower face above the highest expected heap
+        surface at the feed wall, m (the scene's ``feed.drop_height``).
     """
-    tan_theta = math.tan(math.radians(angle_deg))
-    z_at_feed = width * tan_theta
-    # The deposit rises on average at q / W; allow a surface steeper than the bottom
-    # and a flowing layer of a few diameters on top before the feed region starts.
+    z_at_feed = width * math.tan(math.radians(angle_deg))
+    # The deposit rises on average at q / W; allow a surface steeper than the bottom;
+    # the feed region stays drop_height above that and rises with it (feed_stages), so
+    # the box must hold it where it ends.
     heap_rise = q * duration / width
-    steepening = width * (math.tan(math.radians(angle_deg + SURFACE_STEEPENING_DEG)) - tan_theta)
-    feed_z0 = z_at_feed + heap_rise + steepening + 8.0 * d_max
+    feed_z_start = z_at_feed + steepening_rise(width, angle_deg) + drop_height
+    feed_z0 = feed_z_start + heap_rise
     margin = 2.0 * d_max
     needed_top = feed_z0 + feed_height + margin
     top = needed_top if height is None else height
@@ -139,7 +148,45 @@ def heap_geometry(
         feed_lo=(0.0, 0.0, feed_z0),
         feed_hi=(feed_length, gap, feed_z0 + feed_height),
         heap_rise=heap_rise,
+        feed_z_start=feed_z_start,
     )
+
+
+def steepening_rise(width: float, angle_deg: float) -> float:
+    """Rise over the heap width of a surface steeper than the bottom by SURFACE_STEEPENING_DEG, m.
+
+    ``width`` in m, ``angle_deg`` the bottom's inclination in degrees.
+
+    >>> round(steepening_rise(0.4, 28.0), 4)
+    0.0674
+    """
+    theta = math.radians(angle_deg)
+    return width * (math.tan(theta + math.radians(SURFACE_STEEPENING_DEG)) - math.tan(theta))
+
+
+def feed_stages(geometry: HeapGeometry, *, q: float, dt: float, insert_every: int, steps_total: int,
+                rise_step: float) -> list[dict[str, float]]:
+    """Where the feed region stands, stage by stage, as the heap rises.
+
+    LIGGGHTS inserts only into a region that does not move, so the feed is re-placed:
+    each stage lasts the time the expected surface takes to rise ``rise_step`` (m) at
+    ``q / W`` (``q`` in m^2/s), rounded to whole insertion intervals (``insert_every``
+    steps of ``dt`` s), and its region's lower face stands ``drop_height`` above the
+    surface expected at the stage's end (the surface never reaches the inlet, and the
+    drop is between the drop height and the drop height plus ``rise_step``).
+
+    Returns one dict per stage: ``start_step``, ``z_lo`` and ``z_hi`` (m). The first
+    starts at step 0; the last ends at ``steps_total``.
+    """
+    interval = insert_every * dt
+    stage_steps = insert_every * max(1, round(rise_step * geometry.width / q / interval))
+    height = geometry.feed_hi[2] - geometry.feed_lo[2]
+    stages = []
+    for start in range(0, max(1, steps_total), stage_steps):
+        end = min(start + stage_steps, steps_total)
+        z_lo = geometry.feed_z_start + q * end * dt / geometry.width
+        stages.append({"start_step": start, "z_lo": z_lo, "z_hi": z_lo + height})
+    return stages
 
 
 def scene_layout(scene: Mapping[str, Any], d_max: float) -> HeapGeometry:
@@ -155,6 +202,7 @@ def scene_layout(scene: Mapping[str, Any], d_max: float) -> HeapGeometry:
         duration=scene["run"]["duration"],
         d_max=d_max,
         feed_height=feed_region_height(feed["inlet_speed"], feed["insert_interval"], d_max),
+        drop_height=feed["drop_height"],
     )
 
 

@@ -16,7 +16,7 @@ from typing import Any
 
 from granmix.core.schema import optional_block
 from granmix.scenes.engine import DUMP_COLUMNS, engine_block, feed_species, liggghts_primes
-from granmix.scenes.geometry import bottom_stl_text, scene_layout
+from granmix.scenes.geometry import bottom_stl_text, feed_stages, scene_layout
 from granmix.scenes.layering import load_scene
 from granmix.scenes.protocol import SceneType, Work
 
@@ -48,18 +48,27 @@ def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
     solid_rate = feed["packing_fraction"] * feed["q"] * geo["gap"]
     mean_density = sum(s["volume_fraction"] * s["density"] for s in species)
     mass_rate = solid_rate * mean_density
-    primes = liggghts_primes(run["seed"], 2 + sum(len(s["templates"]) for s in species))
+    n_templates = sum(len(s["templates"]) for s in species)
+    insert_every = max(1, round(feed["insert_interval"] / dt))
+    stages = feed_stages(layout, q=feed["q"], dt=dt, insert_every=insert_every, steps_total=engine["steps_total"],
+                         rise_step=feed["rise_step"])
+    primes = liggghts_primes(run["seed"], 2 + n_templates + len(stages) - 1)
+    # stage 0 inserts with the first seed; each later stage gets its own prime
+    for k, stage in enumerate(stages):
+        stage["seed"] = primes[0] if k == 0 else primes[1 + n_templates + k]
+    primes = primes[: 2 + n_templates]
     d_min = min(t["radius"] for s in species for t in s["templates"]) * 2.0
     out = {
         "template": "heap.liggghts.j2",
         "types": {str(s["type"]): {"species": s["species"], "diameter": s["diameter"], "density": s["density"]} for s in species},
         "species": species,
         **engine,
-        "insert_every": max(1, round(feed["insert_interval"] / dt)),
+        "insert_every": insert_every,
+        "feed_stages": stages,
         "heap_length": geo["width"],
         "geometry": layout.as_dict(),
         "bottom": {"angle_deg": geo["bottom_angle"], "z_at_feed": layout.z_at_feed, "z_at_end": layout.z_at_end},
-        "feed_mass_fraction_large": next((s["mass_fraction"] for s in species if s["species"] == "large"), 0.0),
+        "feed_mass_fraction_large": sum(s["mass_fraction"] for s in species if s["species"] == "large"),
         "feed_volume_rate": solid_rate,
         "feed_mass_rate": mass_rate,
         "d_max": d_max,

@@ -183,3 +183,32 @@ def test_a_run_in_segments_feeds_what_one_piece_feeds(tmp_path: Path) -> None:
     types = [dict(zip(f["id"].astype(int).tolist(), f["type"].astype(int).tolist())) for f in last]
     assert types[0] == types[1] and len(types[0]) == record["inserted_particles"]
     assert record["inserted_particles"] == run(whole, progress=False)["inserted_particles"]
+
+
+@pytest.mark.liggghts
+def test_the_feed_rises_with_the_heap_and_keeps_its_rate(tmp_path: Path) -> None:
+    """The engine inserts each stage's particles in that stage's region (the highest
+    particle of every dump lies in the stage it was taken in, and rises from stage to
+    stage), and switching the insertion fix between stages neither loses nor repeats
+    an insertion: every stage inserts on the cadence of one uninterrupted feed."""
+    from granmix.measure.dumps import dump_files, read_frames
+
+    out = render("tiny", tmp_path / "rise", {"run": {"duration": 0.4}})
+    derived = json.loads((out / "scene.json").read_text())["derived"]
+    stages = derived["feed_stages"]
+    assert len(stages) > 3
+    record = run(out, progress=False)
+    tops = []
+    for frame in read_frames(dump_files(out)):
+        if frame.timestep == 0:
+            continue
+        stage = max((s for s in stages if s["start_step"] < frame.timestep), key=lambda s: s["start_step"])
+        top = float(frame["z"].max())
+        assert stage["z_lo"] - (stage["z_hi"] - stage["z_lo"]) < top <= stage["z_hi"] + 1e-9
+        tops.append(top)
+    assert tops == sorted(tops) and len(tops) >= 3
+    steps = [int(m.group(1)) for m in re.finditer(r"inserted \d+ particle templates \(mass \S+\) at step (\d+)",
+                                                   (out / "log.liggghts").read_text())]
+    every = derived["insert_every"]
+    assert steps == list(range(1, derived["steps_total"], every))
+    assert record["inserted_particles"] == record["particles"]

@@ -37,3 +37,48 @@ def test_bad_contact_values_are_refused(kwargs: dict[str, float], field: str) ->
     args = {"t_c": 5e-4, "restitution": 0.2, "kt_over_kn": 0.3} | kwargs
     with pytest.raises(ConfigError, match=field):
         pair_constants(MASS, MASS, **args)
+
+
+@pytest.mark.liggghts
+@pytest.mark.parametrize("target", ["nominal", "delivered"])
+def test_the_engine_delivers_what_contact_delivery_says_at_the_scenes_time_step(target: str, liggghts_exe: str) -> None:
+    """Binary collisions in LIGGGHTS at the scene's own N = 20, over contact phases: the
+    mean restitution and duration are those granmix reports in ``derived.contact_delivery``
+    (the nominal constants deliver about 8 % less than e; ``delivered`` gives e itself)."""
+    from granmix.scenes.collision import INITIAL_GAP, measure_collision
+    from granmix.scenes.heap import derive
+    from granmix.scenes.layering import load_scene
+
+    scene = load_scene("tiny", {"contacts": {"restitution_target": target}})
+    n = scene["run"]["steps_per_collision"]
+    report = derive(scene)["contact_delivery"]
+    dt = scene["contacts"]["t_c"] / n
+    gap0 = INITIAL_GAP * 0.5 * scene["species"]["d_s"]
+    base = round(gap0 / (0.1 * dt))
+    phases = 8
+    got = [measure_collision(scene, ("small", "small"), steps_per_collision=n, speed=gap0 / ((base + k / phases) * dt),
+                             liggghts=liggghts_exe) for k in range(phases)]
+    e_mean = sum(r.restitution for r in got) / phases
+    t_mean = sum(r.t_c for r in got) / phases
+    assert e_mean == pytest.approx(report["restitution"], rel=0.02)
+    assert min(r.restitution for r in got) == pytest.approx(report["restitution_worst_phase"], rel=0.02)
+    assert t_mean == pytest.approx(report["t_c_s"], rel=0.005)
+    if target == "delivered":
+        assert e_mean == pytest.approx(scene["contacts"]["restitution"], rel=0.02)
+    else:
+        assert e_mean < 0.95 * scene["contacts"]["restitution"]
+
+
+def test_delivered_contact_converges_to_the_constants_and_inverts() -> None:
+    """At a fine step the stepped collision is the continuous one; the solved input
+    restitution delivers the target at each N, and grows as N falls."""
+    from granmix.scenes.contacts import delivered_contact, input_restitution
+
+    fine = delivered_contact(5e-4, 0.3, 2000)
+    assert fine.t_c == pytest.approx(5e-4, rel=1e-3) and fine.restitution == pytest.approx(0.3, rel=2e-3)
+    inputs = []
+    for n in (10, 20, 40):
+        e_in = input_restitution(0.3, n)
+        assert delivered_contact(5e-4, e_in, n).restitution == pytest.approx(0.3, abs=1e-6)
+        inputs.append(e_in)
+    assert inputs[0] > inputs[1] > inputs[2] > 0.3

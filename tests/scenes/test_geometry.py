@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 
 from granmix.core.constants import GRAVITY
-from granmix.scenes.geometry import bottom_stl_text, feed_region_height, heap_geometry, scene_layout
+from granmix.scenes.geometry import (bottom_stl_text, feed_region_height, feed_stages, heap_geometry, scene_layout,
+                                     steepening_rise)
 from granmix.scenes.layering import load_scene
 
 
 def _geometry(**kw: float) -> object:
     args = dict(width=0.4, gap=0.015, angle_deg=28.0, feed_length=0.03, height=None, q=2e-3, duration=10.0,
-                d_max=0.003, feed_height=0.01)
+                d_max=0.003, feed_height=0.01, drop_height=0.03)
     args.update(kw)
     return heap_geometry(**args)  # type: ignore[arg-type]
 
@@ -62,3 +63,35 @@ def test_scene_layout_reads_the_scene() -> None:
     g = scene_layout(scene, 0.003)
     assert g.width == scene["geometry"]["width"] and g.gap == scene["geometry"]["gap"]
     assert g.angle_deg == scene["geometry"]["bottom_angle"]
+
+
+def test_feed_stages_keep_the_drop_height_above_the_rising_surface() -> None:
+    g = _geometry()
+    dt, every, total = 2.5e-5, 800, 400_000  # 10 s
+    stages = feed_stages(g, q=2e-3, dt=dt, insert_every=every, steps_total=total, rise_step=0.002)
+    starts = [s["start_step"] for s in stages]
+    assert starts[0] == 0 and starts == sorted(starts) and all(st % every == 0 for st in starts)
+    # each stage lasts rise_step W / q = 0.4 s = 16000 steps (whole insertion intervals)
+    assert np.all(np.diff(starts) == 16000) and len(stages) == 25
+    ends = starts[1:] + [total]
+    for stage, end in zip(stages, ends):
+        surface = g.z_at_feed + steepening_rise(0.4, 28.0) + 2e-3 * end * dt / 0.4
+        assert stage["z_lo"] == pytest.approx(surface + 0.03)  # drop_height above the surface at the stage's end
+        assert stage["z_hi"] - stage["z_lo"] == pytest.approx(0.01)
+    # the last stage is the box's feed region
+    assert stages[-1]["z_lo"] == pytest.approx(g.feed_lo[2]) and stages[-1]["z_hi"] == pytest.approx(g.feed_hi[2])
+
+
+def test_the_feed_height_does_not_depend_on_the_duration() -> None:
+    """A 10 s and a 40 s render of one scene feed from the same height at the same time."""
+    from granmix.scenes.heap import derive
+
+    short = derive(load_scene("paper", {"run": {"duration": 10}}))["feed_stages"]
+    long = derive(load_scene("paper", {"run": {"duration": 40}}))["feed_stages"]
+    assert len(long) > len(short) > 1
+    for a, b in zip(short, long):
+        assert a["start_step"] == b["start_step"]
+        assert a["z_lo"] == pytest.approx(b["z_lo"]) and a["z_hi"] == pytest.approx(b["z_hi"])
+    # a longer drop height lifts every stage by the difference
+    high = derive(load_scene("paper", {"run": {"duration": 10}, "feed": {"drop_height": 0.1}}))["feed_stages"]
+    assert [h["z_lo"] - a["z_lo"] for h, a in zip(high, short)] == pytest.approx([0.07] * len(short))

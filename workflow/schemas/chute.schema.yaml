@@ -156,6 +156,14 @@ properties:
         exclusiveMinimum: 0
         maximum: 1
         default: 0.2857142857142857
+      restitution_target:
+        type: string
+        enum: [nominal, delivered]
+        description: >
+          What contacts.restitution means: nominal (the constants of a continuous-time
+          collision with that e) or delivered (the constants that deliver it on average
+          over contact phases at the scene's N = t_c / dt); see the heap scene schema.
+        default: nominal
   run:
     type: object
     additionalProperties: false

@@ -99,7 +99,7 @@ properties:
         description: >
           Relative half-width of a uniform spread of diameters within each species
           (0 = monodisperse); each species is drawn as 5 discrete sizes d (1 + s k / 2),
-          k = -2..2, with equal volume shares.
+          k = -2..2 (from d (1 - s) to d (1 + s)), with equal volume shares.
         minimum: 0
         maximum: 0.2
         default: 0.0
@@ -144,6 +144,28 @@ properties:
         exclusiveMinimum: 0
         maximum: 1
         default: 0.02
+      drop_height:
+        type: number
+        description: >
+          Height of the feed region's lower face above the highest expected heap surface
+          at the feed wall, m. That surface is the bottom at the feed wall raised by the
+          mean rise of the deposit, q t / W, plus the rise of a surface 7 degrees steeper
+          than the bottom over the heap width; the feed region rises with it (in steps of
+          feed.rise_step), so the drop does not change as the heap grows and does not
+          depend on run.duration. The source study does not state its drop height.
+        exclusiveMinimum: 0
+        maximum: 2
+        default: 0.03
+      rise_step:
+        type: number
+        description: >
+          How far the feed region rises at a time, m (LIGGGHTS does not insert into a
+          moving region, so the feed is re-placed each time the expected surface has
+          risen this much: every rise_step W / q seconds, rounded to whole insertion
+          intervals). The drop height varies by this much within a step.
+        exclusiveMinimum: 0
+        maximum: 0.1
+        default: 0.002
   contacts:
     type: object
     additionalProperties: false
@@ -180,6 +202,17 @@ properties:
         exclusiveMinimum: 0
         maximum: 1
         default: 0.2857142857142857
+      restitution_target:
+        type: string
+        enum: [nominal, delivered]
+        description: >
+          What contacts.restitution means. nominal: the spring-dashpot constants are
+          those of a continuous-time collision with restitution e; stepped at
+          dt = t_c / N the engine delivers less (8 % less on average over contact
+          phases at N = 20 and e = 0.2, 19 % at the worst phase). delivered: the
+          constants are built from the input restitution that delivers e on average at
+          the scene's N (scene.json derived.contact_delivery gives both).
+        default: nominal
   run:
     type: object
     additionalProperties: false
