@@ -58,6 +58,7 @@ def test_render_onto_a_full_disk_leaves_no_run_directory(tmp_path: Path, capsys,
 def test_render_again_onto_a_full_disk_keeps_the_old_record(tmp_path: Path, capsys) -> None:
     with small_disk(tmp_path / "disk", "256k") as disk:
         assert main(["render", "tiny", "-o", str(disk / "run")]) == 0
+        assert "contacts at N = t_c/dt" in capsys.readouterr().err  # what the contacts deliver, on stderr
         before = (disk / "run" / "scene.json").read_text()
         fill(disk)
         err = refused(["render", "tiny", "-o", str(disk / "run")], capsys)
