@@ -37,10 +37,12 @@ $(STAMP): pyproject.toml
 demo: setup
 	$(BIN)/snakemake --cores $(CORES)
 
-# Type checks first (seconds), then the suite with the real engine.
+# Type checks, the docs build and the workflow's formatting first (seconds), then the
+# suite with the real engine. `$(BIN)/snakefmt .` formats the Snakefile and the rule files.
 test: setup
 	$(BIN)/python -m mypy
 	$(SPHINX)
+	$(BIN)/snakefmt --check .
 	$(BIN)/python -m pytest
 
 slurm-test: setup

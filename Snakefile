@@ -15,7 +15,6 @@ import sys
 from granmix.core.schema import read_workflow_config
 from granmix.grids.cases import load_grid
 
-
 # The demo grid is the default. It is read only when no --configfile is given, because
 # Snakemake merges a --configfile into the workflow's configfile instead of replacing
 # it, and fields of the demo grid would leak into the other grid. granmix reads it
@@ -37,9 +36,7 @@ if not workflow.overwrite_configfiles:
 # read, with a message that names no file: snakemake/snakemake#2439.)
 config.clear()
 config.update(
-    read_workflow_config(
-        workflow.configfiles, getattr(getattr(workflow, "config_settings", None), "config", None)
-    )
+    read_workflow_config(workflow.configfiles, getattr(getattr(workflow, "config_settings", None), "config", None))
 )
 
 

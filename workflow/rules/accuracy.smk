@@ -18,7 +18,6 @@
 from granmix.studies.accuracy.study import load_study
 from granmix.scenes.cost import estimate_cost
 
-
 if "study" in config:
     ACCURACY = load_study(config, label=", ".join(map(str, workflow.configfiles)) or "--config")
     _ACC_ROOT = f"results/{ACCURACY.name}"
@@ -34,16 +33,20 @@ if "study" in config:
             cost=f"{_ACC_ROOT}/runs/{{run}}/cost.json",
         log:
             f"{_ACC_ROOT}/logs/simulate/{{run}}.log",
+        conda:
+            "../envs/granmix.yaml"
         threads: lambda wildcards: ACCURACY.run_ranks(wildcards.run)
         resources:
             tasks=lambda wildcards: ACCURACY.run_ranks(wildcards.run),
             mpi=ACCURACY.mpi,
-            runtime=lambda wildcards, attempt: estimate_cost(ACCURACY.run(wildcards.run).scene, ACCURACY.run_ranks(wildcards.run), attempt).runtime_min,
-            mem_mb=lambda wildcards: estimate_cost(ACCURACY.run(wildcards.run).scene, ACCURACY.run_ranks(wildcards.run)).mem_mb,
+            runtime=lambda wildcards, attempt: estimate_cost(
+                ACCURACY.run(wildcards.run).scene, ACCURACY.run_ranks(wildcards.run), attempt
+            ).runtime_min,
+            mem_mb=lambda wildcards: estimate_cost(
+                ACCURACY.run(wildcards.run).scene, ACCURACY.run_ranks(wildcards.run)
+            ).mem_mb,
         params:
             study=_ACC_STUDY,
-        conda:
-            "../envs/granmix.yaml"
         shell:
             'granmix accuracy simulate {params.study} {wildcards.run} --ranks {resources.tasks} --mpi "{resources.mpi}" > {log} 2>&1'
 
@@ -55,6 +58,8 @@ if "study" in config:
             f"{_ACC_ROOT}/runs/{{run}}/accuracy.json",
         log:
             f"{_ACC_ROOT}/logs/measure/{{run}}.log",
+        conda:
+            "../envs/granmix.yaml"
         params:
             study=_ACC_STUDY,
             # What the measurement records depends on the axes the run is on (a reference
@@ -65,8 +70,6 @@ if "study" in config:
                 ACCURACY.end_times if "duration" in ACCURACY.run(wildcards.run).axes else (),
                 ACCURACY.timestep_end_time if "timestep" in ACCURACY.run(wildcards.run).axes else None,
             ),
-        conda:
-            "../envs/granmix.yaml"
         shell:
             "granmix accuracy measure {params.study} {wildcards.run} > {log} 2>&1"
 
@@ -78,10 +81,10 @@ if "study" in config:
             table=f"{_ACC_ROOT}/accuracy.csv",
         log:
             f"{_ACC_ROOT}/logs/report.log",
-        params:
-            study=_ACC_STUDY,
         conda:
             "../envs/granmix.yaml"
+        params:
+            study=_ACC_STUDY,
         shell:
             # tee: the target prints the table and the chosen defaults it wrote.
             "set -o pipefail; granmix accuracy report {params.study} 2>&1 | tee {log}"

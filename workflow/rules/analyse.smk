@@ -10,10 +10,10 @@ rule analyse:
         profile="results/{grid}/cases/{id}/profile.csv",
     log:
         "results/{grid}/logs/analyse/{id}.log",
-    params:
-        dir=lambda wildcards, output: os.path.dirname(output.metrics),
     conda:
         "../envs/granmix.yaml"
+    params:
+        dir=lambda wildcards, output: os.path.dirname(output.metrics),
     shell:
         "granmix analyse {params.dir} --serial > {log} 2>&1"
 
@@ -26,9 +26,9 @@ rule summary:
         "results/{grid}/summary.csv",
     log:
         "results/{grid}/logs/summary.log",
-    params:
-        dirs=GRID.case_dirs(list(GRID.cases)),
     conda:
         "../envs/granmix.yaml"
+    params:
+        dirs=GRID.case_dirs(list(GRID.cases)),
     shell:
         "granmix summarise {params.dirs} -o {output} > {log} 2>&1"

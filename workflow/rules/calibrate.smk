@@ -18,9 +18,13 @@
 from granmix.studies.calibration.config import cases as calibration_cases, load_calibration, runtime_minutes
 
 CALIBRATION_FILE = (
-    None if "fit" in config else config.get("calibration", os.path.join(workflow.basedir, "workflow", "config", "calibration.yaml"))
+    None
+    if "fit" in config
+    else config.get("calibration", os.path.join(workflow.basedir, "workflow", "config", "calibration.yaml"))
 )
-CALIBRATION = load_calibration({k: v for k, v in config.items() if k != "calibration"} if CALIBRATION_FILE is None else CALIBRATION_FILE)
+CALIBRATION = load_calibration(
+    {k: v for k, v in config.items() if k != "calibration"} if CALIBRATION_FILE is None else CALIBRATION_FILE
+)
 CALIBRATION_CONFIG = CALIBRATION_FILE or (workflow.configfiles[-1] if workflow.configfiles else "")
 CALIBRATION_CASES = {c.id: c for c in calibration_cases(CALIBRATION)}
 CALIBRATION_DIR = f"results/calibration/{CALIBRATION['name']}"
@@ -31,13 +35,13 @@ rule calibrate_simulate:
         f"{CALIBRATION_DIR}/runs/{{id}}/run.json",
     log:
         f"{CALIBRATION_DIR}/logs/simulate/{{id}}.log",
+    conda:
+        "../envs/granmix.yaml"
     threads: CALIBRATION["ranks"]
     resources:
         tasks=CALIBRATION["ranks"],
         mpi=CALIBRATION["mpi"],
         runtime=lambda wildcards, attempt: runtime_minutes(CALIBRATION_CASES[wildcards.id], attempt),
-    conda:
-        "../envs/granmix.yaml"
     params:
         config=CALIBRATION_CONFIG,
         runs=lambda wildcards, output: os.path.dirname(os.path.dirname(output[0])),
@@ -86,14 +90,16 @@ rule calibrate_report:
         costs=f"{CALIBRATION_DIR}/costs.csv",
     output:
         md=f"{CALIBRATION_DIR}/report/report.md",
-        png=report(f"{CALIBRATION_DIR}/report/fits.png", caption="../report/calibration-fits.rst", category="Calibration"),
+        png=report(
+            f"{CALIBRATION_DIR}/report/fits.png", caption="../report/calibration-fits.rst", category="Calibration"
+        ),
     log:
         f"{CALIBRATION_DIR}/logs/report.log",
+    conda:
+        "../envs/granmix.yaml"
     params:
         config=CALIBRATION_CONFIG,
         dir=lambda wildcards, output: os.path.dirname(output.md),
-    conda:
-        "../envs/granmix.yaml"
     shell:
         "granmix calibrate report {params.config} {input.bins} --costs {input.costs} -o {params.dir} > {log} 2>&1"
 

@@ -11,15 +11,25 @@ rule offset_map:
         metrics=lambda wildcards: GRID.case_files(GRID.series_named(wildcards.series).ids, "metrics.json"),
         coefficients=GRID.coefficient_files(),
     output:
-        png=report("results/{grid}/figures/offset-map-{series}.png", caption="../report/offset-map.rst", category="Offset maps", subcategory="{series}"),
-        pdf=report("results/{grid}/figures/offset-map-{series}.pdf", caption="../report/offset-map.rst", category="Offset maps", subcategory="{series}"),
+        png=report(
+            "results/{grid}/figures/offset-map-{series}.png",
+            caption="../report/offset-map.rst",
+            category="Offset maps",
+            subcategory="{series}",
+        ),
+        pdf=report(
+            "results/{grid}/figures/offset-map-{series}.pdf",
+            caption="../report/offset-map.rst",
+            category="Offset maps",
+            subcategory="{series}",
+        ),
     log:
         "results/{grid}/logs/offset-map-{series}.log",
+    conda:
+        "../envs/granmix.yaml"
     params:
         dirs=lambda wildcards: GRID.case_dirs(GRID.series_named(wildcards.series).ids),
         coefficients=GRID.coefficient_option() or "--coefficients none",
-    conda:
-        "../envs/granmix.yaml"
     shell:
         "granmix figure offset-map {params.dirs} {params.coefficients} -o {output.png} -o {output.pdf} > {log} 2>&1"
 
@@ -29,14 +39,24 @@ rule profiles:
         cases=lambda wildcards: GRID.case_files(GRID.series_named(wildcards.series).ids, "case.json"),
         profiles=lambda wildcards: GRID.case_files(GRID.series_named(wildcards.series).ids, "profile.csv"),
     output:
-        png=report("results/{grid}/figures/profiles-{series}.png", caption="../report/profiles.rst", category="Profiles", subcategory="{series}"),
-        pdf=report("results/{grid}/figures/profiles-{series}.pdf", caption="../report/profiles.rst", category="Profiles", subcategory="{series}"),
+        png=report(
+            "results/{grid}/figures/profiles-{series}.png",
+            caption="../report/profiles.rst",
+            category="Profiles",
+            subcategory="{series}",
+        ),
+        pdf=report(
+            "results/{grid}/figures/profiles-{series}.pdf",
+            caption="../report/profiles.rst",
+            category="Profiles",
+            subcategory="{series}",
+        ),
     log:
         "results/{grid}/logs/profiles-{series}.log",
-    params:
-        dirs=lambda wildcards: GRID.case_dirs(GRID.series_named(wildcards.series).ids),
     conda:
         "../envs/granmix.yaml"
+    params:
+        dirs=lambda wildcards: GRID.case_dirs(GRID.series_named(wildcards.series).ids),
     shell:
         "granmix figure profiles {params.dirs} -o {output.png} -o {output.pdf} > {log} 2>&1"
 
@@ -49,10 +69,10 @@ rule snapshot:
         pdf=report("results/{grid}/figures/snapshot-{id}.pdf", caption="../report/snapshot.rst", category="Snapshots"),
     log:
         "results/{grid}/logs/snapshot-{id}.log",
-    params:
-        dir=lambda wildcards, input: os.path.dirname(input[0]),
     conda:
         "../envs/granmix.yaml"
+    params:
+        dir=lambda wildcards, input: os.path.dirname(input[0]),
     shell:
         "granmix figure snapshot {params.dir} -o {output.png} -o {output.pdf} > {log} 2>&1"
 

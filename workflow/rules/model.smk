@@ -8,15 +8,19 @@ rule equilibrium_map:
         # The coefficient file, so that a new set redraws the map (nothing without one).
         GRID.coefficient_files(),
     output:
-        png=report("results/{grid}/figures/equilibrium-map.png", caption="../report/equilibrium-map.rst", category="Model"),
-        pdf=report("results/{grid}/figures/equilibrium-map.pdf", caption="../report/equilibrium-map.rst", category="Model"),
+        png=report(
+            "results/{grid}/figures/equilibrium-map.png", caption="../report/equilibrium-map.rst", category="Model"
+        ),
+        pdf=report(
+            "results/{grid}/figures/equilibrium-map.pdf", caption="../report/equilibrium-map.rst", category="Model"
+        ),
     log:
         "results/{grid}/logs/equilibrium-map.log",
+    conda:
+        "../envs/granmix.yaml"
     params:
         coefficients=GRID.coefficient_option() or "--coefficients none",
         ranges=GRID.equilibrium_map_options(),
-    conda:
-        "../envs/granmix.yaml"
     shell:
         "granmix figure equilibrium-map {params.coefficients} {params.ranges} "
         "-o {output.png} -o {output.pdf} > {log} 2>&1"

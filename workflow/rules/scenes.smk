@@ -19,6 +19,8 @@ rule case:
         scene="results/{grid}/cases/{id}/scene.json",
     log:
         "results/{grid}/logs/case/{id}.log",
+    conda:
+        "../envs/granmix.yaml"
     params:
         # The resolved scene itself (canonical JSON), a function of the id alone: however
         # the grid file spells a case, the job's parameters, and so Snakemake's rerun
@@ -26,7 +28,5 @@ rule case:
         scene=lambda wildcards: GRID.case(wildcards.id).scene_json(),
         dir=lambda wildcards, output: os.path.dirname(output.case),
         scene_type=GRID.scene_type,
-    conda:
-        "../envs/granmix.yaml"
     shell:
         "granmix case {params.scene:q} --scene-type {params.scene_type} --id {wildcards.id} -o {params.dir} > {log} 2>&1"

@@ -36,15 +36,19 @@ rule simulate:
         "results/{grid}/cases/{id}/run.json",
     log:
         "results/{grid}/logs/simulate/{id}.log",
-    params:
-        dir=lambda wildcards, output: os.path.dirname(output[0]),
+    conda:
+        "../envs/granmix.yaml"
     threads: GRID.ranks
     resources:
         tasks=GRID.ranks,
         mpi=GRID.mpi,
-        runtime=lambda wildcards, attempt: estimate_cost(GRID.case(wildcards.id).scene, GRID.ranks, attempt, scene_type=GRID.scene_type).runtime_min,
-        mem_mb=lambda wildcards: estimate_cost(GRID.case(wildcards.id).scene, GRID.ranks, scene_type=GRID.scene_type).mem_mb,
-    conda:
-        "../envs/granmix.yaml"
+        runtime=lambda wildcards, attempt: estimate_cost(
+            GRID.case(wildcards.id).scene, GRID.ranks, attempt, scene_type=GRID.scene_type
+        ).runtime_min,
+        mem_mb=lambda wildcards: estimate_cost(
+            GRID.case(wildcards.id).scene, GRID.ranks, scene_type=GRID.scene_type
+        ).mem_mb,
+    params:
+        dir=lambda wildcards, output: os.path.dirname(output[0]),
     shell:
         'granmix run {params.dir} --ranks {resources.tasks} --mpi "{resources.mpi}" --no-progress > {log} 2>&1'
