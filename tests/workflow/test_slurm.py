@@ -7,6 +7,11 @@ ranks started by ``srun``) and once through ``workflow/profiles/local`` (``mpiex
 and every ``results/<grid>/summary.csv`` must agree case by case. LIGGGHTS is
 deterministic for a fixed input and rank count, so the values must be equal, not close.
 
+Only the simulations are submitted: the analysis of a case goes into its simulation's
+submission (job group ``case``) and every other rule is a local rule, so the SLURM run
+submits one job per case. A dry run of the paper grid under the SLURM
+profile, which needs no cluster, checks the same for the source study's 62 cases.
+
 Nothing here is skipped: a cluster that does not come up fails the tests with the
 daemons' logs. Select these tests with ``-m slurm``; ``tests/slurm/cluster.sh down``
 stops a cluster left running by an interrupted session.
@@ -16,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import os
+from collections import Counter
 import re
 import shlex
 import subprocess
@@ -27,6 +33,8 @@ from pathlib import Path
 
 import pytest
 import yaml
+
+from granmix.grids.cases import load_grid
 
 REPO = Path(__file__).resolve().parents[2]
 CLUSTER = REPO / "tests" / "slurm" / "cluster.sh"
@@ -54,6 +62,8 @@ class Workflow:
     ignore: tuple[str, ...]
     engine_logs: str
     timeout: float  # seconds, per run
+    # SLURM submissions the run must make (one per simulation), or None not to check
+    submissions: int | None = None
 
 
 TOY = Workflow(
@@ -69,13 +79,15 @@ TOY = Workflow(
 PROJECT = Workflow(
     snakefile=REPO / "Snakefile",
     configfile=REPO / "workflow" / "config" / "test.yaml",
-    # The grid table only: the figures add jobs but nothing to compare.
-    targets=("results/test/summary.csv",),
+    # Every target (the table and the figures): the figures add nothing to compare but
+    # show that the local rules run beside the executor; they add no submission.
+    targets=("all",),
     key="id",
     required=("xbar_l", "ranks", "particles"),
     ignore=("wall_time_s",),
     engine_logs="**/log.liggghts",
     timeout=1200,
+    submissions=len(load_grid(REPO / "workflow" / "config" / "test.yaml").cases),
 )
 
 # The workflow these tests submit: the project's test grid (three tiny heaps on two
@@ -206,6 +218,63 @@ def _defined_rules(snakefile: Path) -> set[str]:
     return {name for f in files for name in rule.findall(f.read_text())}
 
 
+def _local_rules(snakefile: Path) -> set[str]:
+    """Rules that run in the Snakemake process itself and are never submitted: those
+    declared ``localrule: True`` and those with nothing to run (targets such as ``all``)."""
+    header = re.compile(r"^\s*(?:local)?rule\s+(\w+)\s*:", re.M)
+    action = re.compile(r"^\s+(?:shell|run|script|wrapper|notebook|cwl|template_engine)\s*:", re.M)
+    local: set[str] = set()
+    files = [snakefile, *sorted((snakefile.parent / "workflow" / "rules").glob("*.smk"))]
+    for f in files:
+        text = f.read_text()
+        heads = list(header.finditer(text))
+        for head, following in zip(heads, [*heads[1:], None]):
+            body = text[head.end():following.start() if following else len(text)]
+            if re.search(r"^\s+localrule\s*:\s*True\b", body, re.M) or not action.search(body):
+                local.add(head.group(1))
+    return local
+
+
+def _dry_run_submissions(output: str, local: set[str]) -> list[tuple[str, ...]]:
+    """What ``snakemake -n`` under the SLURM executor would submit: per submission, the
+    rules of its jobs (one for a single job, every member for a group job). A dry run
+    prints a group job as a "Group job" line with its members indented below it, and
+    does not say which jobs are local, so jobs of ``local`` rules are left out here."""
+    job = re.compile(r"^(\s*)(?:local)?(?:rule|checkpoint) (\w+):$")
+    submissions: list[list[str]] = []
+    group: list[str] | None = None
+    for line in output.splitlines():
+        if re.search(r"\bGroup job \S+ ", line):
+            group = []
+            submissions.append(group)
+            continue
+        m = job.match(line)
+        if not m:
+            continue
+        if m.group(1) and group is not None:
+            group.append(m.group(2))
+        else:
+            group = None
+            if m.group(2) not in local:
+                submissions.append([m.group(2)])
+    return [tuple(sorted(s)) for s in submissions]
+
+
+@pytest.mark.filterwarnings("ignore::granmix.core.errors.SoftContactWarning")
+def test_the_paper_grid_submits_one_job_per_simulation(tmp_path: Path) -> None:
+    """Under the SLURM profile only simulations are submitted, each with the analysis of
+    its case; rendering, the table and the figures run on the login node. (Before job
+    groups and local rules the paper grid made 196 submissions.)"""
+    paper = REPO / "workflow" / "config" / "paper.yaml"
+    proc = _run([SNAKEMAKE, "--snakefile", REPO / "Snakefile", "--profile", PROFILES / "slurm",
+                 "--configfile", paper, "--directory", tmp_path, "-n"],
+                env=dict(os.environ), timeout=300)
+    assert proc.returncode == 0, proc.stdout[-8000:]
+    submissions = _dry_run_submissions(proc.stdout, _local_rules(REPO / "Snakefile"))
+    assert len(load_grid(paper).cases) == 62
+    assert Counter(submissions) == {("analyse", "simulate"): 62}, Counter(submissions)
+
+
 def test_profiles_name_rules_of_the_workflow() -> None:
     """A `set-resources` entry for a rule that does not exist is silently ignored by
     Snakemake, which would leave the simulations with the local launcher on SLURM."""
@@ -248,6 +317,11 @@ def test_slurm_run_equals_local_run(slurm_cluster: Cluster, tmp_path: Path) -> N
     assert proc.returncode == 0, _failure("the SLURM run", proc, on_slurm) + "\n" + _cluster_logs()
     submitted = proc.stdout.count("has been submitted with SLURM jobid")
     assert submitted > 0, f"the SLURM run submitted no jobs:\n{proc.stdout[-8000:]}"
+    if WORKFLOW.submissions is not None:
+        # One per simulation: analyses and snapshots ride in their simulation's job.
+        assert submitted == WORKFLOW.submissions, (
+            f"the SLURM run submitted {submitted} jobs, not one per simulation "
+            f"({WORKFLOW.submissions}):\n{proc.stdout[-8000:]}")
 
     proc, local_seconds = _snakemake(WORKFLOW, "local", local, _local_env(), [])
     assert proc.returncode == 0, _failure("the local run", proc, local)

@@ -10,6 +10,8 @@
 # LIGGGHTS, record the CPU time), then one measurement job (the whole run and, for a
 # point's reference run, the deposit up to each end time), then one report job that
 # writes the table, a figure per axis and the chosen defaults and prints the table.
+# On a cluster a run and its measurement are one submission (job group `run`) and the
+# report is a local rule (seconds, on the login node): one submitted job per run.
 #
 # Like the grid's simulate rule, the only outputs of a run are run.json and cost.json,
 # written when the run has finished; the run directory with its restart files is not
@@ -33,6 +35,8 @@ if "study" in config:
             cost=f"{_ACC_ROOT}/runs/{{run}}/cost.json",
         log:
             f"{_ACC_ROOT}/logs/simulate/{{run}}.log",
+        group:
+            "run"
         conda:
             "../envs/granmix.yaml"
         threads: lambda wildcards: ACCURACY.run_ranks(wildcards.run)
@@ -58,6 +62,8 @@ if "study" in config:
             f"{_ACC_ROOT}/runs/{{run}}/accuracy.json",
         log:
             f"{_ACC_ROOT}/logs/measure/{{run}}.log",
+        group:
+            "run"
         conda:
             "../envs/granmix.yaml"
         params:
@@ -81,6 +87,7 @@ if "study" in config:
             table=f"{_ACC_ROOT}/accuracy.csv",
         log:
             f"{_ACC_ROOT}/logs/report.log",
+        localrule: True
         conda:
             "../envs/granmix.yaml"
         params:

@@ -1,5 +1,10 @@
 # Stage 3: measure each deposit (granmix analyse: xbar_l with its uncertainty, the
 # 20-bin profile), then join the cases into the grid table results/<grid>/summary.csv.
+#
+# On a cluster the analysis of a case runs in the same submission as its simulation
+# (group `case`, simulate.smk): it reads that run's dumps, up to some GB for a paper
+# heap, and would otherwise wait in the queue again. The table is a local rule (a
+# second of reading metrics.json files).
 
 
 rule analyse:
@@ -10,6 +15,8 @@ rule analyse:
         profile="results/{grid}/cases/{id}/profile.csv",
     log:
         "results/{grid}/logs/analyse/{id}.log",
+    group:
+        "case"
     conda:
         "../envs/granmix.yaml"
     params:
@@ -26,6 +33,7 @@ rule summary:
         "results/{grid}/summary.csv",
     log:
         "results/{grid}/logs/summary.log",
+    localrule: True
     conda:
         "../envs/granmix.yaml"
     params:

@@ -14,6 +14,9 @@
 # Run time for schedulers (granmix.scenes.cost.estimate_cost, the one cost model):
 # particles x steps / 5e6 particle-steps/s (measured 5.5e6 per CPU-second for the chute
 # on one rank), a factor 2 of margin, 5 minutes of start-up, rounded up to a minute.
+#
+# On a cluster each run is a submission, and so is the measurement, which reads the
+# dumps of every run; the fit and the report take seconds and are local rules.
 
 from granmix.studies.calibration.config import cases as calibration_cases, load_calibration, runtime_minutes
 
@@ -75,6 +78,7 @@ rule calibrate_fit:
         fits=f"{CALIBRATION_DIR}/fits.csv",
     log:
         f"{CALIBRATION_DIR}/logs/fit.log",
+    localrule: True
     conda:
         "../envs/granmix.yaml"
     params:
@@ -95,6 +99,7 @@ rule calibrate_report:
         ),
     log:
         f"{CALIBRATION_DIR}/logs/report.log",
+    localrule: True
     conda:
         "../envs/granmix.yaml"
     params:

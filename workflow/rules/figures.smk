@@ -3,6 +3,14 @@
 # configured) and the deposit profiles (item 3); snapshots of the chosen cases (item 2).
 # Each figure depends only on its own cases, so asking for one figure runs only those.
 # Every figure is written as PNG and PDF and registered in the report.
+#
+# On a cluster every figure is a local rule, drawn on the login node instead of queueing
+# for a node: the maps and profiles plot small tables in seconds, and a snapshot renders
+# one dump of one of the few chosen cases. A snapshot is not in its simulation's job
+# group on purpose: a figure that fails (no off-screen OpenGL on the compute nodes, say)
+# would fail the whole submission, and Snakemake would remove the run's and the
+# analysis' outputs with it. `--groups snapshot=case` moves snapshots into the group
+# where login nodes are too small to render (docs/cluster.md).
 
 
 rule offset_map:
@@ -25,6 +33,7 @@ rule offset_map:
         ),
     log:
         "results/{grid}/logs/offset-map-{series}.log",
+    localrule: True
     conda:
         "../envs/granmix.yaml"
     params:
@@ -53,6 +62,7 @@ rule profiles:
         ),
     log:
         "results/{grid}/logs/profiles-{series}.log",
+    localrule: True
     conda:
         "../envs/granmix.yaml"
     params:
@@ -69,6 +79,7 @@ rule snapshot:
         pdf=report("results/{grid}/figures/snapshot-{id}.pdf", caption="../report/snapshot.rst", category="Snapshots"),
     log:
         "results/{grid}/logs/snapshot-{id}.log",
+    localrule: True
     conda:
         "../envs/granmix.yaml"
     params:

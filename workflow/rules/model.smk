@@ -16,6 +16,8 @@ rule equilibrium_map:
         ),
     log:
         "results/{grid}/logs/equilibrium-map.log",
+    # Seconds of plotting: on a cluster it runs on the login node (docs/cluster.md).
+    localrule: True
     conda:
         "../envs/granmix.yaml"
     params:

@@ -19,6 +19,9 @@ rule case:
         scene="results/{grid}/cases/{id}/scene.json",
     log:
         "results/{grid}/logs/case/{id}.log",
+    # Rendering a run directory takes a second: on a cluster it runs on the login node
+    # instead of queueing for a node (docs/cluster.md).
+    localrule: True
     conda:
         "../envs/granmix.yaml"
     params:

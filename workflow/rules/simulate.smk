@@ -7,6 +7,14 @@
 # takes one core per rank (threads = tasks), so snakemake --cores N never runs more ranks
 # than cores.
 #
+# On a cluster (SLURM) the simulation is the only job that needs a node of its own: it is
+# in the job group `case` with the analysis that follows it (analyse.smk), so that the
+# two go into one submission and the deposit is measured in the allocation the run has
+# just finished in. A group job asks for the larger memory and CPU count of the two and
+# the sum of their run times. Every other rule is a local rule: seconds of work that run
+# on the login node instead of queueing for one (docs/cluster.md). Locally groups change
+# nothing.
+#
 # Resume: the only output is run.json, which granmix run writes last, atomically, when
 # the run has finished. The case directory with its restart files is not an output, so
 # Snakemake never deletes it: a job killed mid-run (Ctrl-C, a node failure, a SLURM time
@@ -36,6 +44,8 @@ rule simulate:
         "results/{grid}/cases/{id}/run.json",
     log:
         "results/{grid}/logs/simulate/{id}.log",
+    group:
+        "case"
     conda:
         "../envs/granmix.yaml"
     threads: GRID.ranks

@@ -2,15 +2,24 @@
 # Needs snakemake-executor-plugin-slurm (installed with granmix[workflow]). Run it on a
 # login node, inside tmux or screen: this process submits the jobs and follows them
 # to the end. Every entry is a long command-line option without its dashes; an option
-# given on the command line wins over the same entry here.
+# given on the command line wins over the same entry here. docs/cluster.md covers the
+# install, the site's settings and resuming a grid.
+#
+# Which jobs are submitted: one per simulation. The simulation and the analysis of its
+# deposit are one job group (`case`) and go into one submission; every other rule
+# (rendering a case, the table, the figures) is a local rule that runs here, on the
+# login node, in seconds. The paper grid submits 62 jobs.
 
 # Each job becomes one `sbatch` submission; inside it, the rule runs through the
 # plugin's job-step executor.
 executor: slurm
 
-# At most this many jobs queued or running at once. A grid has one simulation per
+# At most this many jobs queued or running at once. A grid has one submission per
 # case; 100 keeps a paper grid (62 cases) in the queue at once without flooding it.
 jobs: 100
+
+# The local rules run on the login node, which is shared: at most two at once.
+local-cores: 2
 
 # Resources every job gets unless its rule says otherwise. Fill in the two
 # placeholders for your site (`sinfo -s` lists partitions, `sacctmgr show assoc user=$USER`
@@ -20,13 +29,14 @@ default-resources:
   # slurm_partition: "compute"
   # slurm_account: "my_project"
   #
-  # Wall time in minutes for jobs whose rule gives none (rendering, analysis, figures:
-  # seconds to a few minutes each). The simulation rule sets its own runtime from the
-  # case size; see workflow/rules/simulate.smk.
+  # Wall time in minutes for jobs whose rule gives none (the analysis: seconds to a few
+  # minutes). The simulation rule sets its own runtime from the case size
+  # (workflow/rules/simulate.smk); a submission of the group `case` asks for the
+  # simulation's runtime plus this.
   runtime: 30
-  # Memory in MB per job. Analysis reads one case's dumps at a time and figures are
-  # small; 2 GB leaves room for the largest (paper) dumps. The simulation rule sets
-  # its own from the particle count.
+  # Memory in MB per job. Analysis reads one case's dumps at a time; 2 GB leaves room
+  # for the largest (paper) dumps. The simulation rule sets its own from the particle
+  # count; a group asks for the larger of the two.
   mem_mb: 2000
 
 # The simulation rule starts `{resources.mpi} -n {resources.tasks} liggghts ...` (through
