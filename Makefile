@@ -34,6 +34,8 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q -e '.[all]'
 	touch $(STAMP)
 
+# The workflow's default profile (profiles/default/config.yaml: keep going past a failed
+# case, rerun incomplete jobs, show a failed job's log) applies by itself.
 demo: setup
 	$(BIN)/snakemake --cores $(CORES)
 

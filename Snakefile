@@ -7,13 +7,32 @@
 #   snakemake --report report.html                               # figures as a report
 #
 # The rules (workflow/rules/*.smk) only call the granmix command line; the logic lives in
-# the granmix package.
+# the granmix package. Options every run should have (keep going past a failed case,
+# rerun incomplete jobs, show a failed job's log) come from the workflow profile
+# profiles/default/config.yaml, which Snakemake reads by itself; docs/cluster.md covers
+# SLURM.
 import os
 import shlex
 import sys
 
+from snakemake.utils import min_version
+
 from granmix.core.schema import read_workflow_config
 from granmix.grids.cases import load_grid
+
+# The oldest Snakemake the workflow is tested against (the `workflow` extra of
+# pyproject.toml asks for the same).
+min_version("8.20")
+
+
+# The report's front page (snakemake --report report.html): what the figures are.
+report: "workflow/report/workflow.rst"
+
+
+# Helpers of the Snakefile and the rule files: warned_once, which shows the warnings of
+# loading a config once per workflow instead of once per parse.
+include: "workflow/rules/common.smk"
+
 
 # The demo grid is the default. It is read only when no --configfile is given, because
 # Snakemake merges a --configfile into the workflow's configfile instead of replacing
@@ -21,7 +40,7 @@ from granmix.grids.cases import load_grid
 # first, so that an empty file is refused naming it.
 if not workflow.overwrite_configfiles:
     _DEMO_CONFIG = os.path.join(workflow.basedir, "workflow", "config", "demo.yaml")
-    read_workflow_config([_DEMO_CONFIG])
+    warned_once(read_workflow_config, [_DEMO_CONFIG])
 
     configfile: _DEMO_CONFIG
 
@@ -36,7 +55,11 @@ if not workflow.overwrite_configfiles:
 # read, with a message that names no file: snakemake/snakemake#2439.)
 config.clear()
 config.update(
-    read_workflow_config(workflow.configfiles, getattr(getattr(workflow, "config_settings", None), "config", None))
+    warned_once(
+        read_workflow_config,
+        workflow.configfiles,
+        getattr(getattr(workflow, "config_settings", None), "config", None),
+    )
 )
 
 
@@ -63,7 +86,7 @@ else:
     # resolves every case's scene through the scene schema, so an unknown key, a value
     # out of range or a missing coefficient file stops the workflow here, before any job
     # starts, with a message naming the file and the field.
-    GRID = load_grid(config, label=", ".join(map(str, workflow.configfiles)) or "--config")
+    GRID = warned_once(load_grid, config, label=", ".join(map(str, workflow.configfiles)) or "--config")
     # The grid workflow's targets (deposit metrics, offset maps, profiles) measure a heap's
     # deposit; a chute grid is measured by the calibration (`fit:` configs, target calibrate).
     if GRID.scene_type != "heap":

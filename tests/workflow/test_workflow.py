@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -80,6 +81,69 @@ def test_default_config_is_the_demo_grid(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stdout
     counts = job_counts(proc.stdout)
     assert counts["simulate"] == len(load_grid(CONFIGS / "demo.yaml").cases) == 8
+
+
+def _grid_warnings(config: Path) -> set[str]:
+    """The warnings loading ``config`` raises, as the workflow shows them."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        load_grid(config)
+    return {f"{w.category.__name__}: {w.message}" for w in caught}
+
+
+def test_grid_warnings_are_shown_once_by_the_process_the_user_started(tmp_path: Path) -> None:
+    """The demo grid warns of soft contacts for its large mass ratios. The Snakemake
+    process the user started shows each warning once, without Python's echo of the
+    source line; the processes Snakemake starts for jobs (``--mode remote``: every SLURM
+    job), which parse the Snakefile again, show none."""
+    expected = _grid_warnings(CONFIGS / "demo.yaml")
+    assert expected, "the demo grid no longer warns; test this with a grid that does"
+    for args in (["-n"], ["--lint"]):
+        proc = snakemake(tmp_path, *args, config=None)
+        assert proc.returncode == 0, proc.stdout
+        shown = [line for line in proc.stdout.splitlines() if "Warning" in line]
+        assert sorted(shown) == sorted(expected), (args, shown)
+        assert "check(scene, label)" not in proc.stdout, proc.stdout
+    job = snakemake(tmp_path, "-n", "--mode", "remote", config=None)
+    assert job.returncode == 0, job.stdout
+    assert "Warning" not in job.stdout, job.stdout
+
+
+def test_the_default_profile_applies_to_every_run(tmp_path: Path) -> None:
+    """A bare `snakemake` (and `make demo`) reads profiles/default, which keeps going past
+    a failed case, reruns incomplete jobs and shows a failed job's log. It wins over a
+    --profile key by key, so where it shares a key with workflow/profiles/local or slurm
+    the two must agree (else that profile's value would silently be ignored)."""
+    default = yaml.safe_load((REPO / "profiles" / "default" / "config.yaml").read_text())
+    assert {k: default.get(k) for k in ("keep-going", "rerun-incomplete", "show-failed-logs")} == \
+        {"keep-going": True, "rerun-incomplete": True, "show-failed-logs": True}
+    for name in ("local", "slurm"):
+        profile = yaml.safe_load((REPO / "workflow" / "profiles" / name / "config.yaml").read_text())
+        differ = {k: (default[k], profile[k]) for k in default.keys() & profile.keys() if default[k] != profile[k]}
+        assert not differ, f"profiles/default overrides workflow/profiles/{name} on {differ}"
+    # Found next to the Snakefile, also when snakemake runs in another directory.
+    proc = subprocess.run([str(SNAKEMAKE), "--snakefile", str(REPO / "Snakefile"), "-n"], cwd=tmp_path, env=env(),
+                          text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stdout
+    assert f"workflow specific profile {REPO / 'profiles' / 'default'} " in proc.stdout, proc.stdout
+
+
+def test_the_report_has_a_front_page(tmp_path: Path) -> None:
+    """snakemake --report opens with workflow/report/workflow.rst, which explains every
+    category of figure the rules register (a report of the one figure that needs no
+    simulation shows it)."""
+    front = (REPO / "workflow" / "report" / "workflow.rst").read_text()
+    rules = "".join(f.read_text() for f in sorted((REPO / "workflow" / "rules").glob("*.smk")))
+    categories = set(re.findall(r'(?<![a-z])category="([^"]+)"', rules))
+    assert categories >= {"Model", "Offset maps", "Profiles", "Snapshots"}, categories
+    for category in categories:
+        assert f"**{category}**" in front, f"the report's front page does not explain {category!r}"
+    target = "results/test/figures/equilibrium-map.png"
+    proc = snakemake(tmp_path, "--cores", "1", target)
+    assert proc.returncode == 0, proc.stdout
+    proc = snakemake(tmp_path, "--report", "report.html", target)
+    assert proc.returncode == 0, proc.stdout
+    assert front.split(",", 1)[0] in (tmp_path / "report.html").read_text()
 
 
 def test_one_figure_runs_only_its_cases(tmp_path: Path) -> None:

@@ -21,7 +21,7 @@ from granmix.studies.accuracy.study import load_study
 from granmix.scenes.cost import estimate_cost
 
 if "study" in config:
-    ACCURACY = load_study(config, label=", ".join(map(str, workflow.configfiles)) or "--config")
+    ACCURACY = warned_once(load_study, config, label=", ".join(map(str, workflow.configfiles)) or "--config")
     _ACC_ROOT = f"results/{ACCURACY.name}"
     _ACC_STUDY = workflow.configfiles[-1] if workflow.configfiles else None
 

@@ -25,8 +25,9 @@ CALIBRATION_FILE = (
     if "fit" in config
     else config.get("calibration", os.path.join(workflow.basedir, "workflow", "config", "calibration.yaml"))
 )
-CALIBRATION = load_calibration(
-    {k: v for k, v in config.items() if k != "calibration"} if CALIBRATION_FILE is None else CALIBRATION_FILE
+CALIBRATION = warned_once(
+    load_calibration,
+    {k: v for k, v in config.items() if k != "calibration"} if CALIBRATION_FILE is None else CALIBRATION_FILE,
 )
 CALIBRATION_CONFIG = CALIBRATION_FILE or (workflow.configfiles[-1] if workflow.configfiles else "")
 CALIBRATION_CASES = {c.id: c for c in calibration_cases(CALIBRATION)}

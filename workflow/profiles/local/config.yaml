@@ -1,9 +1,11 @@
 # Snakemake profile for one machine:  snakemake --profile workflow/profiles/local ...
 # Every entry is a long command-line option without its dashes; an option given on the
 # command line wins over the same entry here.
-
-# All cores of the reference machine (2). On a bigger workstation pass --cores N.
-cores: 2
+#
+# The workflow's default profile (profiles/default/config.yaml) is read as well and wins
+# key by key: the cores (all of the machine's; pass --cores N for fewer) come from there.
+# keep-going, rerun-incomplete and show-failed-logs are repeated below so that this
+# profile says everything a local run uses, also with --workflow-profile none.
 
 # MPI ranks take cores too: the simulation rule asks for as many threads as it has
 # ranks (`tasks`), so the local scheduler never runs more ranks than there are cores.

@@ -5,6 +5,10 @@
 # given on the command line wins over the same entry here. docs/cluster.md covers the
 # install, the site's settings and resuming a grid.
 #
+# The workflow's default profile (profiles/default/config.yaml) is read as well and wins
+# key by key; it holds only what suits a cluster too. keep-going, rerun-incomplete and
+# show-failed-logs are repeated below so that this profile is complete on its own.
+#
 # Which jobs are submitted: one per simulation. The simulation and the analysis of its
 # deposit are one job group (`case`) and go into one submission; every other rule
 # (rendering a case, the table, the figures) is a local rule that runs here, on the
