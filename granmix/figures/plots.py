@@ -545,8 +545,10 @@ def concentration_profiles(
         shift = (k - 0.5 * (n - 1)) * dodge
         yerr = None if se is None else sigmas * se
         have_bars = have_bars or (yerr is not None and bool(np.any(np.isfinite(yerr))))
-        ax.errorbar(x + shift, c, yerr=yerr, color=col, marker=mk, ms=4, lw=1.3, elinewidth=0.7, capsize=1.5,
-                    label=label)
+        bars = ax.errorbar(x + shift, c, yerr=yerr, color=col, marker=mk, ms=4, lw=1.3, elinewidth=0.6, capsize=0,
+                           label=label)
+        for b in bars.lines[2]:  # the bars lighter than the profile they belong to
+            b.set_alpha(0.45)
         given = (centroids or {}).get(label)
         if given is not None:
             xbar, xse = float(given[0]), float(given[1])
@@ -559,7 +561,7 @@ def concentration_profiles(
     for a in (ax, strip):
         a.axvline(0.5, color=GREY, lw=0.7, ls=":")
     ax.set_xlim(0.0, 1.0)
-    ax.set_ylim(0.0, 1.0)
+    ax.set_ylim(0.0, _profile_top(rows, sigmas))
     ax.set_xlabel(LABELS["x_over_L"])
     ax.set_ylabel(LABELS["c_lp"])
     strip.set_ylim(-0.7, n - 0.3)
@@ -575,6 +577,14 @@ def concentration_profiles(
     handles.append(Line2D([], [], color=GREY, lw=0.7, ls=":", label=r"$x/L = 0.5$ (mixed)"))
     legend_below(ax, handles, ncol=2 if n > 2 else 1)
     return ax
+
+
+def _profile_top(rows: Sequence[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]], sigmas: float) -> float:
+    """Top of the concentration axis: the highest bar or bin, rounded up to a tenth, at most 1."""
+    tops = [np.nanmax(np.where(np.isfinite(se), c + sigmas * se, c)) if se is not None else np.nanmax(c)
+            for _, _, c, se in rows if np.any(np.isfinite(c))]
+    high = max((float(t) for t in tops if np.isfinite(t)), default=1.0)
+    return float(min(1.0, max(0.2, np.ceil(10.0 * high * 1.05) / 10.0)))
 
 
 def case_profiles(case_dirs: Sequence[str | Path], ax: Axes | None = None, title: str | None = None) -> Axes:

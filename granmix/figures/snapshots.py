@@ -217,7 +217,7 @@ def snapshot_figure(
     x0, x1, z0, z1 = (100.0 * v for v in snap.extent)
     if ax is None:
         aspect = (z1 - z0) / (x1 - x0)
-        _, ax = new_figure(figsize=(7.0, max(2.6, 7.0 * aspect + 1.5)))
+        _, ax = new_figure(figsize=(7.0, max(2.6, 6.3 * aspect + 1.3)))
     ax.imshow(snap.image, extent=(x0, x1, z0, z1), origin="upper", interpolation="antialiased")
     b = derived["bottom"]
     W = 100.0 * float(derived["heap_length"])
