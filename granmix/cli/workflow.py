@@ -32,6 +32,9 @@ def register(subparsers: Any) -> None:
                         "(no retirement); a self-stopping run costs at most its run.duration")
     p.add_argument("--retire", nargs=2, type=float, metavar=("INTERVAL", "DEPTH"),
                    help="with --plan: also the cost if every case retired its buried deposit (run.retire)")
+    p.add_argument("--stop", action="store_true",
+                   help="with --plan: also the cost if every case stopped itself (run.stop_when with its defaults), "
+                        "each at the time the grid's coefficient set's predicted offset would be decided")
     p.set_defaults(func=_cases)
 
     p = subparsers.add_parser(
@@ -79,10 +82,10 @@ def _cases(args: argparse.Namespace) -> int:
         return 0
     print(f"grid {grid.name} ({grid.source}): scene {grid.scene}, {len(grid.cases)} cases, "
           f"{grid.ranks} rank(s) each, launcher {grid.mpi!r}, coefficients {grid.coefficients or 'none'}")
-    if args.retire is not None and not args.plan:
-        raise ConfigError("--retire INTERVAL DEPTH only changes what --plan prints; give --plan too")
+    if (args.retire is not None or args.stop) and not args.plan:
+        raise ConfigError("--retire INTERVAL DEPTH and --stop only change what --plan prints; give --plan too")
     if args.plan:
-        return _plan(grid, series, args.retire)
+        return _plan(grid, series, args.retire, args.stop)
     for s in series:
         feed = s.feed()
         print(f"series {s.name}: {len(s.cases)} cases" + (f", feed c_l = {feed:g}" if feed is not None else ""))
@@ -92,37 +95,26 @@ def _cases(args: argparse.Namespace) -> int:
     return 0
 
 
-def _plan(grid: Any, series: list[Any], retire: list[float] | None) -> int:
-    """Core-hours of the grid's cases (each case once): as configured, plain, and retiring."""
-    from granmix.core.schema import deep_merge
-    from granmix.scenes.cost import estimate_cost
+def _plan(grid: Any, series: list[Any], retire: list[float] | None, stop: bool) -> int:
+    """Core-hours of the grid's cases (each case once): as configured, plain, retiring, stopping."""
+    from granmix.core.schema import optional_block
+    from granmix.grids.plan import plan_grid
+    from granmix.scenes.cost import THROUGHPUT_ANCHORS
 
-    def hours(scene: dict[str, Any]) -> float:
-        return estimate_cost(scene, 1, scene_type=grid.scene_type).core_seconds / 3600.0
-
-    def variants(scene: dict[str, Any]) -> dict[str, float]:
-        run = {k: v for k, v in scene["run"].items() if k not in ("retire", "stop_when")}
-        out = {"as configured": hours(scene), "plain": hours({**scene, "run": run})}
-        if retire is not None:
-            out["retiring"] = hours(deep_merge({**scene, "run": run},
-                                               {"run": {"retire": {"interval": retire[0], "depth": retire[1]}}}))
-        return out
-
-    seen: set[str] = set()
-    totals: dict[str, float] = {}
-    for s in series:
-        sums: dict[str, float] = {}
-        for c in s.cases:
-            if c.id in seen:
-                continue
-            seen.add(c.id)
-            for k, v in variants(c.scene).items():
-                sums[k] = sums.get(k, 0.0) + v
-        for k, v in sums.items():
-            totals[k] = totals.get(k, 0.0) + v
-        print(f"series {s.name}: " + ", ".join(f"{k} {v:.1f} core-h" for k, v in sums.items()))
-    print(f"all {len(seen)} cases: " + ", ".join(f"{k} {v:.1f} core-h" for k, v in totals.items())
-          + " (5e6 particle-steps per core-second, granmix.scenes.cost; a self-stopping case costs at most this)")
+    rule = None
+    if stop:
+        if not grid.coefficients:
+            raise ConfigError(f"{grid.source}: --stop needs the grid's coefficients (a predicted offset per case)")
+        rule = optional_block("scene", "run.stop_when", {"run": {"stop_when": {}}})
+    rows, totals = plan_grid(grid, series, retire=retire, stop_rule=rule)
+    for name, sums in rows:
+        print(f"series {name}: " + ", ".join(f"{k} {v:.1f} core-h" for k, v in sums.items()))
+    (n0, r0), (n1, r1) = THROUGHPUT_ANCHORS
+    print(f"all {len({c.id for s in series for c in s.cases})} cases: "
+          + ", ".join(f"{k} {v:.1f} core-h" for k, v in totals.items())
+          + f" ({r0:.2g} particle-steps per core-second up to {n0:.0f} particles held, {r1:.2g} from {n1:.0f},"
+            " granmix.scenes.cost; a self-stopping case costs at most its duration"
+          + ("; stopping times from the model's offsets, granmix.grids.plan" if stop else "") + ")")
     return 0
 
 

@@ -12,9 +12,32 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-#: Particle-steps per second on one core (physics brief §4: a 2,300-particle heap filled
-#: for 1 s at t_c/20 took 8.4 s on one rank; the chute sustained 5.5e6 per CPU second).
+#: Particle-steps per second on one core for small runs (physics brief §4: a
+#: 2,300-particle heap filled for 1 s at t_c/20 took 8.4 s on one rank; the chute
+#: sustained 5.5e6 per CPU second).
 PARTICLE_STEPS_PER_CORE_S = 5.0e6
+#: Measured throughput of large heaps, (mean particles held, particle-steps per core
+#: second): the 40 cm heap filled for 16 s on one rank (docs/cost.md; 2.05e10
+#: particle-steps in 6,386 s, 32,000 particles held on average) runs slower per
+#: particle than the small heaps, its neighbour lists and contact history no longer
+#: fitting the caches. Between the two anchors the throughput is interpolated in
+#: log(particles); beyond them it is held.
+THROUGHPUT_ANCHORS: tuple[tuple[float, float], ...] = ((2.3e3, 5.0e6), (3.2e4, 3.2e6))
+
+
+def throughput(mean_particles: float) -> float:
+    """Particle-steps per core second of a run holding ``mean_particles`` on average.
+
+    >>> throughput(1000), round(throughput(3.2e4)), round(throughput(1e5))
+    (5000000.0, 3200000, 3200000)
+    """
+    (n0, r0), (n1, r1) = THROUGHPUT_ANCHORS
+    if mean_particles <= n0:
+        return r0
+    if mean_particles >= n1:
+        return r1
+    f = math.log(mean_particles / n0) / math.log(n1 / n0)
+    return float(math.exp(math.log(r0) + f * (math.log(r1) - math.log(r0))))
 #: Parallel efficiency assumed per rank beyond the first (measured 0.86 on two ranks).
 PARALLEL_EFFICIENCY = 0.8
 #: Margin on the estimated run time before a scheduler kills the job.
@@ -40,7 +63,7 @@ class Cost:
     particle_steps : float
         Work of the run (the scene type's :class:`~granmix.scenes.protocol.Work`).
     core_seconds : float
-        particle_steps / PARTICLE_STEPS_PER_CORE_S, s.
+        particle_steps / :func:`throughput` of the mean particles held, s.
     runtime_min : int
         Wall-time limit for ``ranks`` ranks, minutes (see :func:`estimate_cost`).
     mem_mb : int
@@ -59,9 +82,11 @@ def estimate_cost(scene: Mapping[str, Any], ranks: int = 1, attempt: int = 1, *,
     """Estimate a run's particle count, work, run time and memory.
 
     The work comes from the scene type (for the heap ``particles * steps / 2``, it fills
-    linearly; for the chute ``particles * steps``) at 5e6 particle-steps per second per core;
+    linearly; for the chute ``particles * steps``) at :func:`throughput` of the mean
+    particles held (5e6 particle-steps per core second for small runs, 3.2e6 measured
+    in the 40 cm heap);
 
-        runtime_min = attempt * (RUNTIME_SAFETY * work / (5e6 * (1 + 0.8 (ranks - 1))) / 60 + 5)
+        runtime_min = attempt * (RUNTIME_SAFETY * core_s / (1 + 0.8 (ranks - 1)) / 60 + 5)
         mem_mb      = 300 * ranks + 2e-3 * particles
 
     A job resubmitted after hitting its limit (``attempt`` 2, 3, ...) asks for
@@ -75,7 +100,7 @@ def estimate_cost(scene: Mapping[str, Any], ranks: int = 1, attempt: int = 1, *,
     from granmix.scenes.types import scene_type as lookup
 
     work = lookup(scene_type).work(scene)
-    core_s = work.particle_steps / PARTICLE_STEPS_PER_CORE_S
+    core_s = work.particle_steps / throughput(work.particle_steps / max(1, work.steps))
     speedup = 1.0 + PARALLEL_EFFICIENCY * (max(1, ranks) - 1)
     runtime = max(1, attempt) * (RUNTIME_SAFETY * core_s / speedup / 60.0 + RUNTIME_OVERHEAD_MIN)
     mem = MEM_BASE_MB_PER_RANK * max(1, ranks) + MEM_MB_PER_PARTICLE * work.particles

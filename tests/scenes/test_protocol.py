@@ -8,7 +8,7 @@ import pytest
 
 from granmix.core.errors import ConfigError
 from granmix.grids.cases import load_grid, write_case, read_case
-from granmix.scenes.cost import PARTICLE_STEPS_PER_CORE_S, estimate_cost
+from granmix.scenes.cost import estimate_cost, throughput
 from granmix.scenes.protocol import SceneType, Work, no_files
 from granmix.scenes.types import SCENE_TYPES, scene_type
 
@@ -42,7 +42,7 @@ def test_one_cost_model_for_both_types() -> None:
         scene = st.load(src, None)
         cost = estimate_cost(scene, ranks=1, scene_type=name)
         assert cost.particle_steps == st.work(scene).particle_steps
-        assert cost.core_seconds == pytest.approx(cost.particle_steps / PARTICLE_STEPS_PER_CORE_S)
+        assert cost.core_seconds == pytest.approx(cost.particle_steps / throughput(cost.particle_steps / cost.steps))
 
 
 def test_unknown_type_and_analysis_are_refused() -> None:
