@@ -159,11 +159,13 @@ properties:
       restitution_target:
         type: string
         enum: [nominal, delivered]
+        x-granmix-optional: true
         description: >
           What contacts.restitution means: nominal (the constants of a continuous-time
-          collision with that e) or delivered (the constants that deliver it on average
-          over contact phases at the scene's N = t_c / dt); see the heap scene schema.
-        default: nominal
+          collision with that e; the default, also when the field is absent) or
+          delivered (the constants that deliver it on average over contact phases at
+          the scene's N = t_c / dt); see the heap scene schema. Optional, so that the
+          chute cases of the shipped calibrations keep their ids.
   run:
     type: object
     additionalProperties: false
