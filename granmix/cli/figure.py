@@ -120,33 +120,12 @@ def _equilibrium_map(args: argparse.Namespace) -> int:
     rr, rd = _rng(args.R_rho_range), _rng(args.R_d_range)
     notes: list[str] = []
     if cs is None:
-        ax = _no_coefficients_map(rr or (0.1, 10.0), rd or (1.0, 3.0))
+        ax = plots.equilibrium_map(None, R_rho_range=rr, R_d_range=rd)
     else:
         ax, notes = with_notes(lambda: plots.equilibrium_map(cs, R_rho_range=rr, R_d_range=rd))
     _save(ax, args.output)
     print_notes(notes)
     return 0
-
-
-def _no_coefficients_map(rr: tuple[float, float], rd: tuple[float, float]) -> Any:
-    """The equilibrium-map axes without a coefficient set: empty, and saying why."""
-    import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
-
-    _, ax = plt.subplots(figsize=(6.0, 4.6), layout="constrained")
-    ax.set_xscale("log")
-    ax.set_xlim(*rr)
-    ax.set_ylim(*rd)
-    ax.set_xlabel(r"density ratio $R_\rho = \rho_l/\rho_s$")
-    ax.set_ylabel(r"size ratio $R_d = d_l/d_s$")
-    ax.set_title(r"equilibrium concentration $c_{l,eq}$", fontsize=10)
-    ax.text(0.5, 0.5, "no coefficient set configured:\nset `coefficients:` in the grid file to draw the map",
-            transform=ax.transAxes, ha="center", va="center", fontsize=9, color="0.3")
-    ax.legend(handles=[Line2D([], [], color="none", label="no coefficient set configured")], fontsize=8, loc="upper right")
-    return ax
-
-
-# ----------------------------------------------------------------------------- offset map
 
 
 def _offset_map(args: argparse.Namespace) -> int:
@@ -239,24 +218,9 @@ def _predicted_map(args: argparse.Namespace) -> int:
 
 def _profiles(args: argparse.Namespace) -> int:
     use_agg()
-    import pandas as pd
-
     from granmix.figures import plots
-    from granmix.grids.cases import read_case
 
-    tables = {}
-    for d in args.run_dirs:
-        case = read_case(d)
-        p = case["params"]
-        label = rf"$R_d$ {p['species.R_d']:g}, $R_\rho$ {p['species.R_rho']:g}"
-        path = Path(d) / "profile.csv"
-        try:
-            tables[label] = pd.read_csv(path)
-        except FileNotFoundError as err:
-            raise ConfigError(f"{path}: no such file; run `granmix analyse {d}` first") from err
-    feeds = sorted({read_case(d)["params"]["feed.c_l"] for d in args.run_dirs})
-    title = args.title or ("deposit profiles, feed $c_l = " + ", ".join(f"{f:g}" for f in feeds) + "$")
-    ax = plots.concentration_profiles(tables, title=title)
+    ax = plots.case_profiles(args.run_dirs, title=args.title)
     return _save(ax, args.output)
 
 

@@ -256,8 +256,8 @@ def _creates_figures(path: Path) -> list[str]:
 
 
 def test_only_the_style_module_makes_figures() -> None:
-    """Every figure of the figures stage, the studies and the benches starts in the style."""
-    files = [p for sub in ("figures", "studies") for p in (REPO / "granmix" / sub).rglob("*.py")]
+    """Every figure of the figures stage, the studies, the command line and the benches starts in the style."""
+    files = [p for sub in ("figures", "studies", "cli") for p in (REPO / "granmix" / sub).rglob("*.py")]
     files += list((REPO / "bench").glob("*.py"))
     found = [hit for p in files if p.name != "style.py" for hit in _creates_figures(p)]
     assert found == []
