@@ -67,6 +67,7 @@ def pair_constants(
     t_c: float,
     restitution: float,
     kt_over_kn: float,
+    gammat_over_gamman: float = 1.0,
 ) -> PairConstants:
     """Spring-dashpot constants that give collision time ``t_c`` and restitution ``e``.
 
@@ -82,6 +83,9 @@ def pair_constants(
         Normal coefficient of restitution, in (0, 1].
     kt_over_kn : float
         Ratio of tangential to normal stiffness.
+    gammat_over_gamman : float
+        Ratio of the tangential to the normal damping constant (1: LIGGGHTS' own
+        ``hooke`` choice; 0: no tangential damping).
     """
     if not t_c > 0:
         raise ConfigError(f"contacts.t_c = {t_c!r}: the collision time must be > 0 s")
@@ -93,7 +97,8 @@ def pair_constants(
     log_e = math.log(restitution)
     k_n = m_eff * (math.pi**2 + log_e**2) / t_c**2
     gamma_n = -2.0 * log_e / t_c
-    return PairConstants(m_eff=m_eff, k_n=k_n, k_t=kt_over_kn * k_n, gamma_n=gamma_n, gamma_t=gamma_n)
+    return PairConstants(m_eff=m_eff, k_n=k_n, k_t=kt_over_kn * k_n, gamma_n=gamma_n,
+                         gamma_t=gammat_over_gamman * gamma_n)
 
 
 def collision_time(k_n: float, gamma_n: float, m_eff: float) -> float:
@@ -125,6 +130,7 @@ def type_matrix(
     t_c: float,
     restitution: float,
     kt_over_kn: float,
+    gammat_over_gamman: float = 1.0,
 ) -> list[list[PairConstants]]:
     """Constants for every pair of particle types plus one wall type.
 
@@ -133,7 +139,7 @@ def type_matrix(
     masses : list of float
         Nominal mass of each particle type, kg, in LIGGGHTS type order (type 1 first).
         The wall is appended as the last type.
-    t_c, restitution, kt_over_kn
+    t_c, restitution, kt_over_kn, gammat_over_gamman
         As in :func:`pair_constants`.
 
     Returns
@@ -148,10 +154,12 @@ def type_matrix(
         row = []
         for j in range(n + 1):
             if i < n and j < n:
-                row.append(pair_constants(masses[i], masses[j], t_c=t_c, restitution=restitution, kt_over_kn=kt_over_kn))
+                row.append(pair_constants(masses[i], masses[j], t_c=t_c, restitution=restitution, kt_over_kn=kt_over_kn,
+                                          gammat_over_gamman=gammat_over_gamman))
             else:
                 particle = masses[min(i, j)] if min(i, j) < n else masses[0]
-                row.append(pair_constants(particle, None, t_c=t_c, restitution=restitution, kt_over_kn=kt_over_kn))
+                row.append(pair_constants(particle, None, t_c=t_c, restitution=restitution, kt_over_kn=kt_over_kn,
+                                          gammat_over_gamman=gammat_over_gamman))
         matrix.append(row)
     return matrix
 
@@ -184,13 +192,15 @@ class DeliveredContact:
     steps_per_collision: int
 
 
-def _stepped_collision(omega_sq: float, gamma: float, dt: float, phase: float) -> tuple[float, float]:
-    """Duration (in units of dt) and restitution of one head-on collision, velocity Verlet.
+def _stepped_collision(omega_sq: float, gamma: float, dt: float, phase: float,
+                       limit_force: bool = False) -> tuple[float, float]:
+    """Duration (in units of dt) and restitution of one head-on collision, velocity Verlet
+    (restitution 0 when the pair never separates).
 
     The relative motion of the pair as LIGGGHTS' ``nve/sphere`` integrates it: a half
     kick, a drift, the force from the new overlap and the half-step velocity (the
     ``hooke/stiffness`` dashpot acts on that velocity; the force may pull, LIGGGHTS'
-    default without ``limitForce``), a half kick. Contact begins ``phase`` of a step
+    default, unless ``limit_force`` clips it at zero as ``limitForce on`` does), a half kick. Contact begins ``phase`` of a step
     after the first position. Units: approach speed 1, ``omega_sq`` = k_n / m_eff (1/s^2),
     ``gamma`` = gamma_n (1/s).
     """
@@ -201,6 +211,8 @@ def _stepped_collision(omega_sq: float, gamma: float, dt: float, phase: float) -
         v_half = v + 0.5 * dt * a
         prev_x, x = x, x + dt * v_half
         a = -omega_sq * x - gamma * v_half if x > 0.0 else 0.0
+        if limit_force and a > 0.0:
+            a = 0.0
         v = v_half + 0.5 * dt * a
         steps += 1
         if x > 0.0 and not touched:
@@ -208,11 +220,11 @@ def _stepped_collision(omega_sq: float, gamma: float, dt: float, phase: float) -
         elif touched and x <= 0.0:
             last = steps - 1 + prev_x / (prev_x - x)
             return last - first, -v
-    raise ConfigError(f"a binary collision at omega^2 = {omega_sq:.4g} 1/s^2, gamma = {gamma:.4g} 1/s did not end")
+    return float(steps), 0.0  # the dashpot held the pair together: nothing rebounds
 
 
 def delivered_contact(t_c: float, restitution: float, steps_per_collision: int, *,
-                      phases: int = DELIVERED_PHASES) -> DeliveredContact:
+                      phases: int = DELIVERED_PHASES, limit_force: bool = False) -> DeliveredContact:
     """Contact duration (s) and restitution a scene's constants deliver at its time step.
 
     The constants of :func:`pair_constants` make a continuous-time collision last
@@ -221,11 +233,12 @@ def delivered_contact(t_c: float, restitution: float, steps_per_collision: int, 
     the same for every type pair and the walls (``k_n`` scales with the pair's
     effective mass). ``docs/stability.md`` measured the engine's: ``t_c`` 3.3 % short
     and ``e`` 18 % low at ``N = 20`` for ``e = 0.2``, the worst over contact phases;
-    averaged over phases ``e`` is 8.5 % low.
+    averaged over phases ``e`` is 8 % low. With ``limit_force`` (no pull at the end
+    of a contact) the same constants deliver ``e = 0.31``, 57 % more.
 
     >>> d = delivered_contact(5e-4, 0.2, 20)
     >>> round(d.t_c / 5e-4 - 1, 3), round(d.restitution / 0.2 - 1, 3), round(d.restitution_worst / 0.2 - 1, 3)
-    (-0.033, -0.085, -0.186)
+    (-0.033, -0.08, -0.186)
     >>> round(delivered_contact(5e-4, 0.2, 1000).restitution, 3)
     0.2
     """
@@ -233,12 +246,12 @@ def delivered_contact(t_c: float, restitution: float, steps_per_collision: int, 
     omega_sq = (math.pi**2 + log_e**2) / t_c**2
     gamma = -2.0 * log_e / t_c
     dt = t_c / steps_per_collision
-    runs = [_stepped_collision(omega_sq, gamma, dt, (k + 0.5) / phases) for k in range(phases)]
+    runs = [_stepped_collision(omega_sq, gamma, dt, (k + 0.5) / phases, limit_force) for k in range(phases)]
     return DeliveredContact(t_c=sum(r[0] for r in runs) / phases * dt, restitution=sum(r[1] for r in runs) / phases,
                             restitution_worst=min(r[1] for r in runs), steps_per_collision=steps_per_collision)
 
 
-def input_restitution(target: float, steps_per_collision: int) -> float:
+def input_restitution(target: float, steps_per_collision: int, *, limit_force: bool = False) -> float:
     """The restitution to build the constants from so that ``N`` steps per collision deliver ``target``.
 
     The stepped collision dissipates more than its constants say
@@ -250,20 +263,30 @@ def input_restitution(target: float, steps_per_collision: int) -> float:
     Raises
     ------
     ConfigError
-        When even ``e_in = 1`` (no damping) delivers less than ``target`` at this ``N``.
+        When no input restitution delivers ``target`` at this ``N``.
 
     >>> e_in = input_restitution(0.2, 20)
     >>> round(e_in, 3), round(delivered_contact(5e-4, e_in, 20).restitution, 4)
-    (0.239, 0.2)
+    (0.215, 0.2)
+    >>> round(input_restitution(0.2, 20, limit_force=True), 3)
+    0.054
     """
     from scipy.optimize import brentq
 
     def miss(e_in: float) -> float:
-        return delivered_contact(1.0, e_in, steps_per_collision).restitution - target
+        return delivered_contact(1.0, e_in, steps_per_collision, limit_force=limit_force).restitution - target
 
     hi = 1.0 - 1e-9
     if miss(hi) < 0.0:
         raise ConfigError(f"restitution {target!r} cannot be delivered at N = t_c/dt = {steps_per_collision}: "
                           f"even undamped contacts deliver {miss(hi) + target:.4g}; raise run.steps_per_collision")
-    # stepping only dissipates: the input lies between the target and 1
-    return float(brentq(miss, target, hi, xtol=1e-10))
+    # Walk down from e = 1 to the first input that delivers too little: the delivered
+    # e falls with the input there (at very low inputs a coarse step overshoots the
+    # dashpot and the delivered e rises again, a branch to stay off).
+    upper, lower = hi, hi
+    while miss(lower) > 0.0:
+        upper, lower = lower, lower * 0.9
+        if lower < 1e-3:
+            raise ConfigError(f"restitution {target!r} cannot be delivered at N = t_c/dt = {steps_per_collision} "
+                              f"with limit_force = {limit_force}: raise run.steps_per_collision")
+    return float(brentq(miss, lower, upper, xtol=1e-10))

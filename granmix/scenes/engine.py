@@ -115,6 +115,32 @@ def feed_species(scene: Mapping[str, Any]) -> list[dict[str, Any]]:
     return types
 
 
+def contact_model(contacts: Mapping[str, Any]) -> tuple[str, str]:
+    """The LIGGGHTS granular model of the scene's contacts: its model words and its settings.
+
+    The model is ``hooke/stiffness tangential history``, with ``rolling_friction
+    epsd2`` when ``contacts.rolling_friction > 0``; the settings are
+    ``tangential_damping off`` when ``contacts.tangential_damping == 0`` and
+    ``limitForce on`` with ``contacts.limit_force``. The pair style takes the settings
+    after the model, a ``wall/gran`` fix at the end of its line (LIGGGHTS reads them
+    only there). The defaults leave the model as it always was.
+
+    >>> contact_model({})
+    ('hooke/stiffness tangential history', '')
+    >>> contact_model({"rolling_friction": 0.05, "tangential_damping": 0.0, "limit_force": True})
+    ('hooke/stiffness tangential history rolling_friction epsd2', 'tangential_damping off limitForce on')
+    """
+    words = ["hooke/stiffness", "tangential", "history"]
+    if float(contacts.get("rolling_friction", 0.0)) > 0.0:
+        words += ["rolling_friction", "epsd2"]
+    settings = []
+    if float(contacts.get("tangential_damping", 1.0)) == 0.0:
+        settings += ["tangential_damping", "off"]
+    if contacts.get("limit_force", False):
+        settings += ["limitForce", "on"]
+    return " ".join(words), " ".join(settings)
+
+
 def contact_delivery(contacts: Mapping[str, Any], steps_per_collision: int) -> dict[str, Any]:
     """The restitution the constants are built from, and what the time step delivers.
 
@@ -131,9 +157,10 @@ def contact_delivery(contacts: Mapping[str, Any], steps_per_collision: int) -> d
     from granmix.scenes.contacts import delivered_contact, input_restitution
 
     target = contacts.get("restitution_target", "nominal")
+    limit = bool(contacts.get("limit_force", False))
     e = float(contacts["restitution"])
-    e_in = input_restitution(e, steps_per_collision) if target == "delivered" else e
-    got = delivered_contact(float(contacts["t_c"]), e_in, steps_per_collision)
+    e_in = input_restitution(e, steps_per_collision, limit_force=limit) if target == "delivered" else e
+    got = delivered_contact(float(contacts["t_c"]), e_in, steps_per_collision, limit_force=limit)
     return {"target": target, "input_restitution": e_in, "steps_per_collision": steps_per_collision,
             "t_c_s": got.t_c, "restitution": got.restitution, "restitution_worst_phase": got.restitution_worst}
 
@@ -164,7 +191,8 @@ def engine_block(scene: Mapping[str, Any], species: list[dict[str, Any]]) -> dic
 
     masses = [sphere_mass(s["diameter"], s["density"]) for s in species]
     delivery = contact_delivery(con, int(run["steps_per_collision"]))
-    matrix = type_matrix(masses, t_c=con["t_c"], restitution=delivery["input_restitution"], kt_over_kn=con["kt_over_kn"])
+    matrix = type_matrix(masses, t_c=con["t_c"], restitution=delivery["input_restitution"], kt_over_kn=con["kt_over_kn"],
+                         gammat_over_gamman=float(con.get("tangential_damping", 1.0)))
     n_types = len(species) + 1
     wall_type = n_types
     friction = [
@@ -178,6 +206,9 @@ def engine_block(scene: Mapping[str, Any], species: list[dict[str, Any]]) -> dic
         "masses": masses,
         "contacts": [[vars(c) for c in row] for row in matrix],
         "friction": friction,
+        "contact_model": contact_model(con)[0],
+        "contact_settings": contact_model(con)[1],
+        "rolling_friction": float(con.get("rolling_friction", 0.0)),
         "contact_delivery": delivery,
         "dt": dt,
         "steps_total": math.ceil(run["duration"] / dt - 1e-9),
@@ -201,6 +232,7 @@ def environment() -> Any:
         autoescape=False,
     )
     env.filters["num"] = _num
+    env.filters["words"] = lambda text: f" {text}" if text else ""
     return env
 
 

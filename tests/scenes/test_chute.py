@@ -140,3 +140,38 @@ def test_settling_impact_beyond_the_calibration_runs_is_refused() -> None:
     half = load_chute({"species": {"R_d": 3.0, "R_rho": 3.0}, "contacts": {"t_c": 2.5e-4}})
     assert math.isclose(settling_impact_scale(half), 0.776 / 2, rel_tol=2e-3)
     load_chute({"species": {"R_d": 3.0, "R_rho": 3.0}, "packing": {"insert_fraction": 0.3}})
+
+
+def test_contact_options_reach_the_pair_style_and_every_wall_and_keep_ids_when_absent() -> None:
+    """The chute's optional contact fields: absent, the input is as before; set, the pair
+    style and both side walls carry them (settings at the end of a wall line)."""
+    from granmix.core.ids import case_id
+
+    plain = load_chute(CI_CHUTE)
+    assert "tangential_damping" not in plain["contacts"] and "limit_force" not in plain["contacts"]
+    text = render_input(plain, derive(plain))
+    assert _lines(text, "pair_style") == ["pair_style      gran model hooke/stiffness tangential history"]
+    options = {**CI_CHUTE, "contacts": {"tangential_damping": 0.0, "limit_force": True, "rolling_friction": 0.05}}
+    scene = load_chute(options)
+    assert case_id(scene) != case_id(plain)
+    text = render_input(scene, derive(scene))
+    assert _lines(text, "pair_style")[0].endswith("rolling_friction epsd2 tangential_damping off limitForce on")
+    walls = [line for line in text.splitlines() if " wall/gran " in line]
+    assert len(walls) == 2 and all(w.endswith("tangential_damping off limitForce on") for w in walls)
+    assert "coefficientRollingFriction" in text
+    half = load_chute({**CI_CHUTE, "contacts": {"tangential_damping": 0.5}})
+    d = derive(half)["contacts"]
+    assert d[0][0]["gamma_t"] == pytest.approx(0.5 * d[0][0]["gamma_n"])
+
+
+@pytest.mark.liggghts
+def test_a_chute_with_every_contact_option_runs(tmp_path: Path, liggghts_exe: str) -> None:
+    """LIGGGHTS takes the options as granmix writes them (a short chute run completes)."""
+    from granmix.runs.runner import run
+
+    options = {**CI_CHUTE, "run": {**CI_CHUTE["run"], "duration": 0.1},
+               "contacts": {"tangential_damping": 0.0, "limit_force": True, "rolling_friction": 0.05,
+                            "restitution_target": "delivered"}}
+    out = render_chute(options, tmp_path / "chute")
+    result = run(out, liggghts=liggghts_exe, progress=False)
+    assert result["steps"] == derive(load_chute(options))["steps_total"]

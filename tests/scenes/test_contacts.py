@@ -40,16 +40,18 @@ def test_bad_contact_values_are_refused(kwargs: dict[str, float], field: str) ->
 
 
 @pytest.mark.liggghts
-@pytest.mark.parametrize("target", ["nominal", "delivered"])
-def test_the_engine_delivers_what_contact_delivery_says_at_the_scenes_time_step(target: str, liggghts_exe: str) -> None:
+@pytest.mark.parametrize(("target", "limit"), [("nominal", False), ("delivered", False), ("nominal", True)])
+def test_the_engine_delivers_what_contact_delivery_says_at_the_scenes_time_step(target: str, limit: bool,
+                                                                                 liggghts_exe: str) -> None:
     """Binary collisions in LIGGGHTS at the scene's own N = 20, over contact phases: the
     mean restitution and duration are those granmix reports in ``derived.contact_delivery``
-    (the nominal constants deliver about 8 % less than e; ``delivered`` gives e itself)."""
+    (the nominal constants deliver about 8 % less than e; ``delivered`` gives e itself; a
+    normal force that may not pull, ``limit_force``, delivers far more)."""
     from granmix.scenes.collision import INITIAL_GAP, measure_collision
     from granmix.scenes.heap import derive
     from granmix.scenes.layering import load_scene
 
-    scene = load_scene("tiny", {"contacts": {"restitution_target": target}})
+    scene = load_scene("tiny", {"contacts": {"restitution_target": target, "limit_force": limit}})
     n = scene["run"]["steps_per_collision"]
     report = derive(scene)["contact_delivery"]
     dt = scene["contacts"]["t_c"] / n
@@ -65,6 +67,8 @@ def test_the_engine_delivers_what_contact_delivery_says_at_the_scenes_time_step(
     assert t_mean == pytest.approx(report["t_c_s"], rel=0.005)
     if target == "delivered":
         assert e_mean == pytest.approx(scene["contacts"]["restitution"], rel=0.02)
+    elif limit:
+        assert e_mean > 1.3 * scene["contacts"]["restitution"]
     else:
         assert e_mean < 0.95 * scene["contacts"]["restitution"]
 

@@ -166,6 +166,34 @@ properties:
           delivered (the constants that deliver it on average over contact phases at
           the scene's N = t_c / dt); see the heap scene schema. Optional, so that the
           chute cases of the shipped calibrations keep their ids.
+      tangential_damping:
+        type: number
+        x-granmix-optional: true
+        description: >
+          Tangential damping constant over the normal one, gamma_t / gamma_n
+          (dimensionless). 1 is LIGGGHTS' own hooke choice and granmix's default (also when the
+          field is absent: optional, so that the shipped calibrations' chute cases keep
+          their ids); it overdamps a sticking contact: the tangential oscillation,
+          on the reduced mass 2/7 m_eff, is damped 3.5 times as strongly as the normal one,
+          past critical at e = 0.2. 0 switches tangential damping off. The source study
+          does not state it.
+        minimum: 0
+        maximum: 2
+      limit_force:
+        type: boolean
+        x-granmix-optional: true
+        description: >
+          Clip the normal force at zero so that it never pulls (LIGGGHTS limitForce on);
+          by default (also when absent) a dashpot pulls briefly at the end of a strongly damped contact.
+      rolling_friction:
+        type: number
+        x-granmix-optional: true
+        description: >
+          Coefficient of rolling friction (LIGGGHTS rolling_friction epsd2; dimensionless),
+          0 = none (also when absent), as for ideal spheres. A small value stands for the asphericity of
+          real grains.
+        minimum: 0
+        maximum: 0.5
   run:
     type: object
     additionalProperties: false

@@ -213,6 +213,32 @@ properties:
           constants are built from the input restitution that delivers e on average at
           the scene's N (scene.json derived.contact_delivery gives both).
         default: nominal
+      tangential_damping:
+        type: number
+        description: >
+          Tangential damping constant over the normal one, gamma_t / gamma_n
+          (dimensionless). 1 is LIGGGHTS' own hooke choice and granmix's default; it overdamps a sticking contact: the tangential oscillation,
+          on the reduced mass 2/7 m_eff, is damped 3.5 times as strongly as the normal one,
+          past critical at e = 0.2. 0 switches tangential damping off. The source study
+          does not state it.
+        minimum: 0
+        maximum: 2
+        default: 1.0
+      limit_force:
+        type: boolean
+        description: >
+          Clip the normal force at zero so that it never pulls (LIGGGHTS limitForce on);
+          by default a dashpot pulls briefly at the end of a strongly damped contact.
+        default: false
+      rolling_friction:
+        type: number
+        description: >
+          Coefficient of rolling friction (LIGGGHTS rolling_friction epsd2; dimensionless),
+          0 = none, as for ideal spheres. A small value stands for the asphericity of
+          real grains.
+        minimum: 0
+        maximum: 0.5
+        default: 0.0
   run:
     type: object
     additionalProperties: false
