@@ -69,9 +69,10 @@ config.update(
 shell.prefix(f'set -euo pipefail; export PATH="$PATH":{shlex.quote(os.path.dirname(sys.executable))}; ')
 
 
-# Three kinds of config file, told apart by their top-level keys, each with its schema:
+# Four kinds of config file, told apart by their top-level keys, each with its schema:
 # a cost-accuracy study (`study:`, docs/accuracy.md; target `accuracy`), a calibration
-# (`fit:`, docs/calibration.md; target `calibrate`), or a parameter grid (the default).
+# (`fit:`, docs/calibration.md; target `calibrate`), a sensitivity screen (`screen:`,
+# docs/fidelity.md; target `sensitivity`), or a parameter grid (the default).
 if "study" in config:
 
     include: "workflow/rules/accuracy.smk"
@@ -79,6 +80,10 @@ if "study" in config:
 elif "fit" in config:
 
     include: "workflow/rules/calibrate.smk"
+
+elif "screen" in config:
+
+    include: "workflow/rules/sensitivity.smk"
 
 else:
     # One schema, two doors: granmix.grids.cases.load_grid checks the grid against

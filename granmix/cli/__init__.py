@@ -38,6 +38,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "granmix.cli.model",
     "granmix.cli.figure",
     "granmix.cli.calibrate",
+    "granmix.cli.sensitivity",
     "granmix.cli.stability",
     "granmix.cli.workflow",
     "granmix.cli.accuracy",

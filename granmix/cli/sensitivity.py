@@ -1,0 +1,70 @@
+"""``granmix sensitivity plan|run|report``: the screen of the modelling choices the source study leaves unstated."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from granmix.cli.common import add_liggghts_option, add_mpi_option, add_workdir_option, liggghts_executable, mpi_launcher
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from granmix.studies.sensitivity.design import cases, load_screen, plan
+
+    cfg = load_screen(args.config)
+    if args.list:
+        for c in cases(cfg):
+            levels = " ".join(f"{k}={'+' if v > 0 else '-'}" for k, v in c.levels.items())
+            print(f"{c.id}\tR_d={c.R_d:g}\tR_rho={c.R_rho:g}\trow={c.row}\trepeat={c.repeat}\t{levels}")
+    p = plan(cfg)
+    print(f"screen {cfg['name']}: {len(cfg['factors'])} factors in {cfg['runs']} rows x {len(cfg['points'])} point(s) "
+          f"x {cfg['repeats']} repeat(s) = {p['runs']} chute runs, {p['particle_steps']:.3g} particle-steps "
+          f"(largest run {p['largest_run']} particles), {p['core_hours']:.2f} core-hours (granmix.scenes.cost)")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from granmix.studies.sensitivity.design import load_screen
+    from granmix.studies.sensitivity.runs import run_cases
+
+    cfg = load_screen(args.config)
+    res = run_cases(cfg, args.workdir, only=args.case or None, mpi=mpi_launcher(args.mpi, int(cfg["ranks"])),
+                    liggghts=liggghts_executable(args.liggghts))
+    print(f"{len(res)} screen runs finished in {args.workdir}")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from granmix.studies.sensitivity.design import load_screen
+    from granmix.studies.sensitivity.effects import write_report
+    from granmix.studies.sensitivity.runs import collect
+
+    cfg = load_screen(args.config)
+    paths = write_report(cfg, collect(cfg, args.workdir), args.output)
+    print(paths["report"])
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add ``sensitivity`` with its sub-commands to the granmix command line."""
+    p = subparsers.add_parser("sensitivity", help="screen the unstated modelling choices in the chute (plan, run, report)")
+    sub = p.add_subparsers(dest="sensitivity_command", required=True, metavar="STEP")
+
+    q = sub.add_parser("plan", help="the screen's design, its runs and their estimated core-hours")
+    q.add_argument("config", help="screen YAML (workflow/schemas/sensitivity.schema.yaml)")
+    q.add_argument("--list", action="store_true", help="print one line per run")
+    q.set_defaults(func=_plan)
+
+    q = sub.add_parser("run", help="render and run every chute of the screen (finished runs are skipped)")
+    q.add_argument("config", help="screen YAML")
+    add_workdir_option(q, required=True, help_text="directory of the run directories, one per case id")
+    q.add_argument("--case", action="append", default=[], metavar="ID", help="run only this case id (repeatable)")
+    add_mpi_option(q)
+    add_liggghts_option(q)
+    q.set_defaults(func=_run)
+
+    q = sub.add_parser("report", help="measure every finished run; write chute.csv, effects.csv and report.md")
+    q.add_argument("config", help="screen YAML")
+    add_workdir_option(q, required=True, help_text="the directory given to `sensitivity run`")
+    q.add_argument("-o", "--output", required=True, help="report directory")
+    q.set_defaults(func=_report)

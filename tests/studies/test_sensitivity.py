@@ -1,0 +1,107 @@
+"""The sensitivity screen: its design against closed forms, its refusals, its effect
+estimates against a known truth, and one real screen through the engine."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from granmix.core.errors import ConfigError
+from granmix.studies.sensitivity.design import cases, load_screen, two_level_design
+from granmix.studies.sensitivity.effects import RESPONSE, main_effects
+
+#: A chute small and short enough for CI (as tests/scenes/test_chute.py's).
+SCENE = {"geometry": {"length": 10}, "run": {"duration": 1.2, "dump_interval": 0.02, "restart_interval": 0.6}}
+
+
+def screen(**over: object) -> dict:
+    base = {"name": "t", "scene": SCENE, "points": [[1.5, 1.0]], "c_l": 0.3, "repeats": 1, "runs": 4,
+            "factors": {"kt": {"field": "contacts.kt_over_kn", "low": 0.2857142857142857, "high": 1.0},
+                        "lf": {"field": "contacts.limit_force", "low": False, "high": True}},
+            "analysis": {"t_start": 0.3, "window": 0.9, "c_l_range": [0.0, 1.0]}}
+    base.update(over)
+    return {"screen": base}
+
+
+@pytest.mark.parametrize("runs", [4, 8, 16, 32])
+def test_the_design_is_balanced_and_orthogonal(runs: int) -> None:
+    d = two_level_design(runs, runs - 1)
+    assert set(np.unique(d)) == {-1, 1}
+    assert np.all(d.sum(axis=0) == 0)
+    assert np.array_equal(d.T @ d, runs * np.eye(runs - 1, dtype=int))
+
+
+def test_the_cases_cover_rows_points_and_repeats_with_their_levels() -> None:
+    cfg = load_screen(screen(points=[[1.5, 1.0], [1.5, 2.0]], repeats=2))
+    got = cases(cfg)
+    assert len(got) == 4 * 2 * 2 and len({c.id for c in got}) == len(got)
+    for c in got:
+        assert c.scene["contacts"]["kt_over_kn"] == (1.0 if c.levels["kt"] > 0 else 0.2857142857142857)
+        assert c.scene["contacts"].get("limit_force", False) == (c.levels["lf"] > 0)
+        assert c.scene["run"]["seed"] == c.repeat + 1 and c.scene["mixture"]["c_l"] == 0.3
+    assert cases(cfg)[0].id == got[0].id  # stable
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"factors": {"x": {"field": "contacts.kt_over_k", "low": 0.2, "high": 1.0}}}, "did you mean 'contacts.kt_over_kn'"),
+    ({"factors": {"x": {"field": "species.R_rho", "low": 1.0, "high": 2.0}}}, "a factor cannot vary it"),
+    ({"factors": {"x": {"field": "contacts.friction", "low": 0.5, "high": 0.5}}}, "a factor needs two levels"),
+    ({"factors": {f"f{k}": {"field": "contacts.friction", "low": 0.4, "high": 0.5} for k in range(4)}},
+     "4 factors need screen.runs > 4"),
+    ({"factors": {"x": {"field": "geometry.gap", "low": 4, "high": 1}}}, "screen.factors.x.high = 1"),
+    ({"runs": 6}, "screen.runs"),
+])
+def test_bad_screens_are_refused_naming_the_field(change: dict, message: str) -> None:
+    with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(".", r"\.")):
+        load_screen(screen(**change))
+
+
+def test_main_effects_recover_a_known_truth_within_their_errors() -> None:
+    """Synthetic responses on the real 16-row design: y = 0.05 + sum_j b_j x_j + noise, so the
+    high - low effect of factor j is 2 b_j; the errors come from the repeats' scatter."""
+    rng = np.random.default_rng(7)
+    d = two_level_design(16, 9)
+    truth = np.array([0.01, -0.004, 0.0, 0.002, 0.0, -0.008, 0.0, 0.0, 0.003])
+    sigma = 0.002
+    rows = []
+    for r, x in enumerate(d):
+        for k in range(3):
+            rows.append({"R_d": 1.5, "R_rho": 2.0, "row": r, "repeat": k, RESPONSE: 0.05 + truth @ x + rng.normal(0, sigma),
+                         "se": sigma, **{f"f{j}_level": int(v) for j, v in enumerate(x)}})
+    eff = main_effects(pd.DataFrame(rows), [f"f{j}" for j in range(9)])
+    assert list(eff["error_from"].unique()) == ["repeats"]
+    se = float(eff["se"].iloc[0])
+    assert se == pytest.approx(2 * sigma / np.sqrt(48), rel=0.35)
+    assert np.all(np.abs(eff["effect"].to_numpy() - 2 * truth) < 3.5 * se)
+    resolved = set(eff.loc[eff["z"].abs() > 4, "factor"])
+    assert {"f0", "f1", "f5"} <= resolved and not resolved & {"f2", "f4", "f6", "f7"}
+
+
+@pytest.mark.liggghts
+def test_a_screen_runs_in_the_engine_and_reports(tmp_path: Path, liggghts_exe: str) -> None:
+    """Two factors, four chute runs through `granmix sensitivity run` and `report`: the table
+    has one row per run with its levels, the effects one row per factor, and a second run
+    call runs nothing again."""
+    from granmix.cli import main
+
+    cfg_path = tmp_path / "screen.yaml"
+    cfg_path.write_text(json.dumps(screen()))  # JSON is YAML
+    work = tmp_path / "runs"
+    assert main(["sensitivity", "run", str(cfg_path), "-w", str(work), "--liggghts", liggghts_exe]) == 0
+    stamps = {p: p.stat().st_mtime for p in work.glob("*/run.json")}
+    assert len(stamps) == 4
+    assert main(["sensitivity", "run", str(cfg_path), "-w", str(work), "--liggghts", liggghts_exe]) == 0
+    assert {p: p.stat().st_mtime for p in work.glob("*/run.json")} == stamps
+    assert main(["sensitivity", "report", str(cfg_path), "-w", str(work), "-o", str(tmp_path / "report")]) == 0
+    table = pd.read_csv(tmp_path / "report" / "chute.csv")
+    assert len(table) == 4 and set(table["kt_level"]) == {-1, 1} and np.all(np.isfinite(table[RESPONSE]))
+    assert np.all(table["se"] > 0) and np.all(table["cpu_s"] > 0)
+    eff = pd.read_csv(tmp_path / "report" / "effects.csv")
+    assert list(eff["factor"]) == ["kt", "lf"] and set(eff["error_from"]) == {"measurement errors"}
+    assert "| kt |" in (tmp_path / "report" / "report.md").read_text()
+    case = json.loads(next(work.glob("*/case.json")).read_text())
+    assert set(case["levels"]) == {"kt", "lf"}
