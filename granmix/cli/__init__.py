@@ -39,6 +39,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "granmix.cli.figure",
     "granmix.cli.calibrate",
     "granmix.cli.sensitivity",
+    "granmix.cli.validate",
     "granmix.cli.stability",
     "granmix.cli.workflow",
     "granmix.cli.accuracy",

@@ -261,3 +261,17 @@ def test_only_the_style_module_makes_figures() -> None:
     files += list((REPO / "bench").glob("*.py"))
     found = [hit for p in files if p.name != "style.py" for hit in _creates_figures(p)]
     assert found == []
+
+
+def test_validation_scatter_is_styled_with_error_bars_and_the_one_to_one_line() -> None:
+    import pandas as pd
+
+    from granmix.figures.validation import validation_scatter
+
+    table = pd.DataFrame({"coefficients": ["a", "a", "b", "b"], "xbar_l_dem": [0.8, 0.45, 0.8, 0.45],
+                          "xbar_l_dem_se": [0.01, 0.02, 0.01, 0.02], "xbar_l_model": [0.77, 0.5, 0.7, 0.4]})
+    ax = validation_scatter(table)
+    assert_styled(ax.figure)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any("1:1" in t for t in labels) and any(t.startswith("a (RMS 0.041") for t in labels)
+    assert len(ax.containers) == 2  # one errorbar container per set

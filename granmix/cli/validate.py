@@ -1,0 +1,38 @@
+"""``granmix validate``: the continuum model's offset against the DEM's, for analysed heap runs."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from granmix.cli.common import use_agg
+
+
+def _validate(args: argparse.Namespace) -> int:
+    use_agg()
+    from granmix.studies.validation import rms_by_set, validate_runs, write_validation
+
+    from granmix.model.coefficients import SHIPPED_DIR
+
+    sets = args.coefficients or sorted(q.stem for q in SHIPPED_DIR.glob("*.yaml"))
+    table = validate_runs(args.run_dirs, sets)
+    paths = write_validation(table, args.output)
+    for _, r in rms_by_set(table).iterrows():
+        print(f"{r['coefficients']}: RMS(model - DEM) xbar_l = {r['rms']:.4f} over {r['cases']} case(s), "
+              f"mean difference {r['mean_difference']:+.4f}")
+    print(paths["cases"])
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add ``validate`` to the granmix command line."""
+    p = subparsers.add_parser(
+        "validate", help="the continuum model against analysed DEM heap runs: table, RMS and scatter figure",
+        description="Predict each analysed heap run's deposit with the continuum model, using the flowing-layer "
+                    "depth its analysis measured, for each coefficient set; write OUT/cases.csv, OUT/rms.csv and "
+                    "OUT/validation.png (docs/validation.md).")
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="analysed heap run directories (others are named and left out)")
+    p.add_argument("--coefficients", action="append", metavar="NAME|FILE",
+                   help="a coefficient set (repeatable; default: every shipped set)")
+    p.add_argument("-o", "--output", required=True, help="output directory, e.g. docs/validation")
+    p.set_defaults(func=_validate)

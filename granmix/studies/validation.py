@@ -1,0 +1,130 @@
+"""The continuum model against granmix's own DEM heaps, case by case (docs/validation.md).
+
+:func:`validate_runs` reads each analysed heap run directory (its resolved scene and
+``metrics.json``), predicts its deposit with the continuum model
+(:func:`granmix.model.continuum.solve_heap`) for each coefficient set, using the
+flowing-layer depth the analysis measured in that run (``flowing_layer.delta_m``; the
+model's 5 ``d_l`` only where a run has none), and tabulates predicted against measured
+``xbar_l``. :func:`rms_by_set` summarises the table; :func:`write_validation` writes
+``cases.csv``, ``rms.csv`` and the scatter figure.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from granmix.core.errors import AnalysisError
+from granmix.core.io import make_dirs, write_text_atomic
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+#: Columns of the validation table, one row per heap case and coefficient set.
+COLUMNS: tuple[str, ...] = ("case", "scene", "R_d", "R_rho", "c_l", "width_m", "duration_s", "xbar_l_dem",
+                            "xbar_l_dem_se", "dem_class", "xbar_l_model", "coefficients", "delta_m", "delta_source",
+                            "run_dir")
+
+
+def _dem_case(rundir: Path) -> dict[str, Any] | None:
+    """The DEM side of one run directory, or None (said on stderr) when it is not an analysed heap."""
+    from granmix.core.ids import case_id
+    from granmix.runs.rundir import load_run, read_metrics, read_scene_doc
+
+    try:
+        scene, _ = load_run(rundir)
+    except Exception as err:  # noqa: BLE001 - any unreadable directory is skipped, named
+        print(f"validate: {rundir}: not a run directory ({err}); left out", file=sys.stderr)
+        return None
+    if read_scene_doc(rundir).get("scene_type", "heap") != "heap":
+        print(f"validate: {rundir}: not a heap run; left out", file=sys.stderr)
+        return None
+    m = read_metrics(rundir, missing_ok=True)
+    if not isinstance(m.get("xbar_l"), (int, float)):
+        print(f"validate: {rundir}: no xbar_l in metrics.json (run `granmix analyse {rundir}`); left out", file=sys.stderr)
+        return None
+    layer = m.get("flowing_layer") or {}
+    sp, geo, feed, run = scene["species"], scene["geometry"], scene["feed"], scene["run"]
+    return {"case": case_id(scene), "scene": scene.get("name", ""), "R_d": float(sp["R_d"]), "R_rho": float(sp["R_rho"]),
+            "c_l": float(feed["c_l"]), "width_m": float(geo["width"]), "duration_s": float(m.get("simulated_time_s", run["duration"])),
+            "xbar_l_dem": float(m["xbar_l"]), "xbar_l_dem_se": float(m.get("xbar_l_se") or float("nan")),
+            "dem_class": m.get("class", ""), "d_s": float(sp["d_s"]), "q": float(feed["q"]),
+            "delta_measured": layer.get("delta_m"), "run_dir": str(rundir)}
+
+
+def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str]) -> "pd.DataFrame":
+    """One row per analysed heap run and coefficient set (columns :data:`COLUMNS`).
+
+    Raises
+    ------
+    AnalysisError
+        When no directory is an analysed heap run.
+    """
+    import numpy as np
+    import pandas as pd
+
+    from granmix.model import continuum
+    from granmix.model.coefficients import load_coefficients, shipped_or_path
+    from granmix.scenes.heap import FLOW_LAYER_DEPTH_D_L
+
+    dem, seen = [], set()
+    for c in (_dem_case(Path(d)) for d in run_dirs):
+        if c is None:
+            continue
+        if c["case"] in seen:  # the same scene analysed twice (a copy or a link): count it once
+            print(f"validate: {c['run_dir']}: case {c['case']} is already in the table; left out", file=sys.stderr)
+            continue
+        seen.add(c["case"])
+        dem.append(c)
+    if not dem:
+        raise AnalysisError(f"none of the {len(run_dirs)} directories is an analysed heap run")
+    rows = []
+    for name in coefficient_sets:
+        cs = load_coefficients(shipped_or_path(name))
+        for c in dem:
+            measured = c["delta_measured"]
+            delta = float(measured) if isinstance(measured, (int, float)) and measured > 0 else FLOW_LAYER_DEPTH_D_L * c["R_d"] * c["d_s"]
+            try:
+                sol = continuum.solve_heap(np.array([c["R_d"]]), np.array([c["R_rho"]]), np.array([c["c_l"]]), cs,
+                                           L=c["width_m"], delta=delta, d_s=c["d_s"], q=c["q"], warn=False)
+                model = 0.5 + float(sol.offset[0])
+            except Exception as err:  # noqa: BLE001 - a point the model refuses is a row that says so
+                print(f"validate: {c['run_dir']}: {cs.name} gives no prediction ({err})", file=sys.stderr)
+                model = float("nan")
+            rows.append({**{k: c[k] for k in COLUMNS if k in c}, "xbar_l_model": model, "coefficients": cs.name,
+                         "delta_m": delta, "delta_source": "measured" if delta == measured else f"{FLOW_LAYER_DEPTH_D_L:g} d_l"})
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def rms_by_set(table: "pd.DataFrame", *, min_width_m: float = 0.0) -> "pd.DataFrame":
+    """RMS of (model - DEM) ``xbar_l`` per coefficient set over the cases at least ``min_width_m`` wide."""
+    import numpy as np
+    import pandas as pd
+
+    rows = []
+    part = table[table["width_m"] >= min_width_m - 1e-12]
+    for name, g in part.groupby("coefficients", sort=True):
+        diff = (g["xbar_l_model"] - g["xbar_l_dem"]).to_numpy(dtype=float)
+        ok = np.isfinite(diff)
+        rows.append({"coefficients": name, "cases": int(ok.sum()), "min_width_m": min_width_m,
+                     "rms": float(np.sqrt(np.mean(diff[ok] ** 2))) if ok.any() else float("nan"),
+                     "mean_difference": float(np.mean(diff[ok])) if ok.any() else float("nan")})
+    return pd.DataFrame(rows)
+
+
+def write_validation(table: "pd.DataFrame", out_dir: str | Path) -> dict[str, Path]:
+    """Write ``cases.csv``, ``rms.csv`` (all cases, and the 40 cm ones) and ``validation.png`` into ``out_dir``."""
+    import pandas as pd
+
+    from granmix.figures.plots import save_figure
+    from granmix.figures.validation import validation_scatter
+
+    out = make_dirs(Path(out_dir))
+    paths = {"cases": out / "cases.csv", "rms": out / "rms.csv", "figure": out / "validation.png"}
+    write_text_atomic(paths["cases"], table.to_csv(index=False, float_format="%.6g"))
+    rms = pd.concat([rms_by_set(table), rms_by_set(table, min_width_m=0.4)], ignore_index=True)
+    write_text_atomic(paths["rms"], rms.to_csv(index=False, float_format="%.6g"))
+    save_figure(validation_scatter(table), paths["figure"])
+    return paths

@@ -1,0 +1,65 @@
+"""granmix validate: the model's prediction for each analysed heap run, with the depth it measured."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from granmix.core.errors import AnalysisError
+from granmix.runs.rundir import render, write_metrics
+from granmix.studies.validation import rms_by_set, validate_runs
+
+
+def analysed(tmp: Path, name: str, xbar: float, delta: float | None, **species: float) -> Path:
+    """A rendered paper-scene run directory with the metrics an analysis would leave."""
+    out = render("paper", tmp / name, {"run": {"duration": 10}, "species": species})
+    layer = {} if delta is None else {"delta_m": delta}
+    write_metrics(out, {"xbar_l": xbar, "xbar_l_se": 0.01, "class": "rising", "simulated_time_s": 10.0,
+                        "flowing_layer": layer})
+    return out
+
+
+def test_the_prediction_uses_the_measured_depth_and_the_table_says_so(tmp_path: Path) -> None:
+    from granmix.model import continuum
+    from granmix.model.coefficients import load_coefficients, shipped_or_path
+
+    thin = analysed(tmp_path, "thin", 0.80, 0.010, R_rho=1.0)
+    thick = analysed(tmp_path, "thick", 0.80, 0.030, R_rho=2.0)
+    none = analysed(tmp_path, "none", 0.60, None, R_rho=3.0)
+    table = validate_runs([thin, thick, none, thin], ["granmix-chute-v2"])
+    assert len(table) == 3  # the repeated directory counts once
+    assert list(table["delta_source"]) == ["measured", "measured", "5 d_l"]
+    assert table["delta_m"].iloc[2] == pytest.approx(5 * 1.5 * 0.002)
+    cs = load_coefficients(shipped_or_path("granmix-chute-v2"))
+    for _, row in table.iterrows():
+        sol = continuum.solve_heap(np.array([1.5]), np.array([row["R_rho"]]), np.array([0.1]), cs, L=0.4,
+                                   delta=row["delta_m"], d_s=0.002, q=0.002, warn=False)
+        assert row["xbar_l_model"] == pytest.approx(0.5 + float(sol.offset[0]))
+    rms = rms_by_set(table)
+    diff = (table["xbar_l_model"] - table["xbar_l_dem"]).to_numpy()
+    assert rms["rms"].iloc[0] == pytest.approx(float(np.sqrt(np.mean(diff**2))))
+    assert rms_by_set(table, min_width_m=0.5).empty  # no case is that wide
+
+
+def test_directories_that_are_not_analysed_heaps_are_named_and_left_out(tmp_path: Path, capsys) -> None:
+    bare = render("paper", tmp_path / "bare", {"run": {"duration": 10}})
+    with pytest.raises(AnalysisError, match="none of the 2 directories"):
+        validate_runs([bare, tmp_path / "missing"], ["granmix-chute-v2"])
+    err = capsys.readouterr().err
+    assert "no xbar_l in metrics.json" in err and "not a run directory" in err
+
+
+def test_validate_writes_its_table_rms_and_figure(tmp_path: Path) -> None:
+    from granmix.cli import main
+
+    runs = [analysed(tmp_path, f"r{k}", x, 0.015, R_rho=r) for k, (x, r) in enumerate([(0.8, 1.0), (0.55, 2.0)])]
+    assert main(["validate", *map(str, runs), "-o", str(tmp_path / "val")]) == 0
+    cases = pd.read_csv(tmp_path / "val" / "cases.csv")
+    assert set(cases["coefficients"]) == {"granmix-chute-v1", "granmix-chute-v2"} and len(cases) == 4
+    assert {"case", "scene", "R_d", "R_rho", "c_l", "duration_s", "xbar_l_dem", "xbar_l_dem_se", "xbar_l_model",
+            "coefficients", "delta_m"} <= set(cases.columns)
+    assert (tmp_path / "val" / "validation.png").stat().st_size > 10_000
+    assert len(pd.read_csv(tmp_path / "val" / "rms.csv")) == 4
