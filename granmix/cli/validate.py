@@ -32,7 +32,10 @@ def register(subparsers: Any) -> None:
                     "depth its analysis measured, for each coefficient set; write OUT/cases.csv, OUT/rms.csv and "
                     "OUT/validation.png (docs/validation.md).")
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="analysed heap run directories (others are named and left out)")
+    from granmix.model.coefficients import SHIPPED_DIR
+
+    shipped = ", ".join(sorted(q.stem for q in SHIPPED_DIR.glob("*.yaml")))
     p.add_argument("--coefficients", action="append", metavar="NAME|FILE",
-                   help="a coefficient set (repeatable; default: every shipped set)")
+                   help=f"a coefficient set, shipped ({shipped}) or a file; repeatable (default: every shipped set)")
     p.add_argument("-o", "--output", required=True, help="output directory, e.g. docs/validation")
     p.set_defaults(func=_validate)

@@ -116,6 +116,10 @@ def test_the_default_coefficient_set_is_shipped(capsys: pytest.CaptureFixture[st
     for p in _parsers():
         for action in p._actions:
             if "--coefficients" in action.option_strings:
+                if action.nargs is None and type(action).__name__ == "_AppendAction":  # `validate`: several sets
+                    assert action.default is None and "every shipped set" in (action.help or ""), p.prog
+                    assert "granmix-chute-v1, granmix-chute-v2" in (action.help or ""), p.prog
+                    continue
                 assert action.default == DEFAULT_COEFFICIENTS, p.prog
                 assert "granmix-chute-v1, granmix-chute-v2" in (action.help or ""), p.prog
     texts = " ".join(p.format_help() for p in _parsers()) + (ROOT / "granmix/model/coefficients.py").read_text()
