@@ -69,7 +69,7 @@ def launcher_command(ranks: int, mpi: str | None, liggghts: str, infile: str) ->
         Number of MPI ranks; 1 runs the engine without a launcher unless ``mpi`` is given.
     mpi : str or None
         Launcher, e.g. ``"mpirun"``, ``"mpiexec"`` or ``"srun"`` (may carry options);
-        ``None`` uses ``$GRANMIX_MPI`` or ``mpirun``.
+        ``None`` uses ``$GRANMIX_MPI`` or ``mpiexec`` (the command line's and the grid schema's default).
     liggghts : str
         The engine executable.
     infile : str
@@ -78,7 +78,7 @@ def launcher_command(ranks: int, mpi: str | None, liggghts: str, infile: str) ->
     engine = [liggghts, "-in", infile, "-log", "none", "-echo", "none"]
     if mpi is None and ranks == 1:
         return engine
-    launcher = shlex.split(mpi or os.environ.get("GRANMIX_MPI", "mpirun"))
+    launcher = shlex.split(mpi or os.environ.get("GRANMIX_MPI", "mpiexec"))
     return [*launcher, "-n", str(ranks), *engine]
 
 
@@ -402,7 +402,8 @@ def _run_segment(out: Path, cmd: list[str], seg: LogMonitor, book: dict[str, Any
             proc = subprocess.Popen(cmd, cwd=out, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                     encoding="utf-8", errors="replace", env=_mpi_env(), bufsize=1)
         except FileNotFoundError as err:
-            raise SimulationError(f"cannot start {cmd[0]!r}: {err}; run `make setup` to install LIGGGHTS and Open MPI") from err
+            raise SimulationError(f"cannot start {cmd[0]!r}: {err}; run `make setup` to install LIGGGHTS and Open MPI, "
+                                  "or name the engine with --liggghts PATH or GRANMIX_LIGGGHTS (docs/cluster.md)") from err
         try:
             _stream(proc, log, seg, bar, book)
         except BaseException:
