@@ -435,7 +435,7 @@ def _check_feed(out: Path, derived: dict[str, Any], seg: LogMonitor) -> float:
     """Raise :class:`SimulationError` when the feed fell short; return the expected mass, kg."""
     expected = expected_inserted_mass(derived, seg.last_insert_step)
     requested = expected_inserted_particles(derived, seg.last_insert_step)
-    shortfall = 1.0 - seg.total_inserted / requested if requested > 0 else 0.0
+    shortfall = feed_shortfall(derived, seg.total_inserted, seg.last_insert_step)
     if shortfall > MAX_INSERTION_SHORTFALL:
         raise SimulationError(
             f"{out}: the feed fell short: {seg.total_inserted} particles inserted of {requested:.1f} requested "
@@ -471,6 +471,27 @@ def expected_inserted_mass(derived: dict[str, Any], last_insert_step: int) -> fl
     k = derived["insert_every"]
     events = (last_insert_step - 1) // k + 1
     return derived["feed_mass_rate"] * k * derived["dt"] * events
+
+
+def feed_shortfall(derived: dict[str, Any], inserted: int, last_insert_step: int) -> float:
+    """Fraction of the requested particles the feed did not insert, up to ``last_insert_step``.
+
+    LIGGGHTS rounds each event's particle count and carries the remainder to the next
+    event of the same fix; a rising feed (``derived["feed_stages"]``) starts a new fix
+    at every stage, so each stage begun may insert up to one particle fewer than its
+    share without anything being wrong. That many are forgiven.
+
+    >>> d = {"insert_every": 10, "dt": 1.0, "feed_mass_rate": 0.1, "species": [
+    ...     {"density": 1.0, "templates": [{"radius": 0.5 * (6 / 3.141592653589793) ** (1 / 3), "mass_fraction": 1.0}]}],
+    ...     "feed_stages": [{"start_step": 0}, {"start_step": 20}]}
+    >>> [round(feed_shortfall(d, n, 31), 6) for n in (4, 3, 2)]
+    [0.0, 0.0, 0.25]
+    """
+    requested = expected_inserted_particles(derived, last_insert_step)
+    if requested <= 0:
+        return 0.0
+    begun = sum(1 for st in derived.get("feed_stages") or [] if int(st["start_step"]) < last_insert_step)
+    return max(0.0, 1.0 - (inserted + max(0, begun - 1)) / requested)
 
 
 def expected_inserted_particles(derived: dict[str, Any], last_insert_step: int) -> float:

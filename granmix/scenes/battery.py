@@ -81,8 +81,10 @@ def stability_context(scene: Mapping[str, Any], derived: Mapping[str, Any]) -> d
     dict
         ``every`` (sampling interval, steps), ``file`` (:data:`SAMPLES_FILE`), ``width``
         and ``gap`` (m), ``cos_angle`` and ``sin_angle`` of the bottom,
-        ``inlet_speed_sq`` (m^2/s^2), ``two_g`` (m/s^2) and ``z_top``, the top of the
-        feed region (m).
+        ``inlet_speed_sq`` (m^2/s^2), ``two_g`` (m/s^2), ``z_top``, the top of the
+        feed region at the end of the run (m), and ``z_top0`` (m), ``z_top_rate`` (m/s):
+        the top of the rising feed region, ``z_top0 + z_top_rate t``, which the speed
+        ratio's free fall starts from.
     """
     angle = math.radians(scene["geometry"]["bottom_angle"])
     every = max(1, scene["run"]["steps_per_collision"] // SAMPLES_PER_COLLISION)
@@ -96,7 +98,23 @@ def stability_context(scene: Mapping[str, Any], derived: Mapping[str, Any]) -> d
         "inlet_speed_sq": scene["feed"]["inlet_speed"] ** 2,
         "two_g": 2.0 * GRAVITY,
         "z_top": derived["geometry"]["feed_hi"][2],
+        **_rising_top(derived),
     }
+
+
+def _rising_top(derived: Mapping[str, Any]) -> dict[str, float]:
+    """The feed region's top as it rises: ``z_top0 + z_top_rate * time`` (m, m/s), at or above
+    the top of the stage in place at every time (the top at the end of each stage's time).
+
+    Without stages (a directory rendered before the feed rose) the final top holds: rate 0.
+    """
+    stages = derived.get("feed_stages") or []
+    if len(stages) < 2:
+        return {"z_top0": float(derived["geometry"]["feed_hi"][2]), "z_top_rate": 0.0}
+    dt = float(derived["dt"])
+    t0, t1 = stages[0]["start_step"] * dt, stages[1]["start_step"] * dt
+    rate = (float(stages[1]["z_hi"]) - float(stages[0]["z_hi"])) / (t1 - t0)
+    return {"z_top0": float(stages[0]["z_hi"]), "z_top_rate": rate}
 
 
 def battery_derive(scene: Mapping[str, Any]) -> dict[str, Any]:

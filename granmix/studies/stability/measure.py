@@ -36,8 +36,6 @@ from granmix.studies.stability.cases import THRESHOLDS, Thresholds
 
 __all__ = ["SAMPLE_COLUMNS", "WALLS", "read_samples", "frame_overlaps", "Indicators", "measure_run", "judge", "verdict_of"]
 
-_TOTAL = re.compile(r"a total of (\d+) particle templates \(mass (\S+)\) inserted so far")
-_INSERTED = re.compile(r"inserted (\d+) particle templates \(mass (\S+)\) at step (\d+)")
 _DANGEROUS = re.compile(r"^Dangerous builds = (\d+)", re.M)
 _LOST = re.compile(r"Lost atoms: original (\d+) current (\d+)")
 _THERMO = re.compile(r"^\s*(\d+)\s+(\d+)\s+(\S+)\s+(\S+)\s*$")
@@ -201,21 +199,19 @@ def _from_samples(ind: Indicators, samples: np.ndarray, derived: Mapping[str, An
 
 def _from_log(ind: Indicators, log: str, derived: Mapping[str, Any]) -> None:
     """Insertions, shortfalls, dangerous builds, lost particles and the last thermo line."""
-    from granmix.runs.runner import expected_inserted_mass, expected_inserted_particles
+    from granmix.runs.runner import LogMonitor, expected_inserted_mass, expected_inserted_particles, feed_shortfall
 
-    totals = _TOTAL.findall(log)
-    inserted_mass = 0.0
-    if totals:
-        ind.inserted, inserted_mass = int(totals[-1][0]), float(totals[-1][1])
-    events = _INSERTED.findall(log)
-    last_insert = int(events[-1][2]) if events else -1
+    feed = LogMonitor(int(derived.get("steps_total", 0)))  # the totals of every insertion fix (a rising feed has one per stage)
+    for line in log.splitlines():
+        feed.feed(line)
+    ind.inserted, inserted_mass, last_insert = feed.total_inserted, feed.total_mass, feed.last_insert_step
     expected = expected_inserted_mass(dict(derived), last_insert)
     ind.mass_shortfall = max(0.0, 1.0 - inserted_mass / expected) if expected > 0 else math.nan
     # The engine controls the number of particles per event; the inserted mass also
     # carries the random draw of the composition (large when a few heavy particles make
     # much of the mass), so the battery counts the shortfall in particles.
     requested = expected_inserted_particles(dict(derived), last_insert)
-    ind.shortfall = max(0.0, 1.0 - ind.inserted / requested) if requested > 0 else math.nan
+    ind.shortfall = feed_shortfall(dict(derived), ind.inserted, last_insert) if requested > 0 else math.nan
     ind.dangerous_builds = sum(int(v) for v in _DANGEROUS.findall(log))
     lost = _LOST.findall(log)
     if lost:
