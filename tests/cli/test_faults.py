@@ -24,6 +24,7 @@ from tests.synthetic import rising_heap_run
 
 def refused(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
     """Run ``granmix argv`` in-process; assert exit code 3 and no traceback; return standard error."""
+    capsys.readouterr()  # what earlier commands of the test printed (a render says what its contacts deliver)
     code = main(argv)
     err = capsys.readouterr().err
     assert code == 3, err
