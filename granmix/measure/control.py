@@ -141,7 +141,14 @@ def buried(tracks: Tracks, plan: FramePlan, *, depth: float, skin: float) -> tup
     z_bottom = layer_bottom(tracks.stats[-1].z_surface, tracks.stats[-1].z_bottom[0])
     below = np.full(final.ids.size, np.nan)
     inside = pbin >= 0
-    below[inside] = z_bottom[pbin[inside]] - final.z[inside]
+    known = np.isfinite(z_bottom)
+    if known.any():
+        # The bottom between bin centres, linearly: a bottom constant within each bin steps
+        # down by a bin's width times the slope at every bin edge (1.2 cm, 4 d_l, in the
+        # 40 cm heap), which left the retired space's flank beside free particles of the
+        # next bin, and they fell in (docs/cost.md).
+        centres = 0.5 * (plan.edges[1:] + plan.edges[:-1])
+        below[inside] = np.interp(final.x[inside], centres[known], z_bottom[known]) - final.z[inside]
     deposited = (dep >= 0) & np.isfinite(below)
     retire = deposited & (below > depth)
     hold = deposited & (below > skin) & ~retire
