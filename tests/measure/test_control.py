@@ -54,6 +54,23 @@ def test_a_retiring_run_retires_several_times_and_balances_its_mass(retired_run:
 
 
 @pytest.mark.liggghts
+def test_nothing_falls_into_the_space_retired_particles_left(retired_run: Path) -> None:
+    """After retirement the held skin seals the retired space: at the last dump no simulated
+    particle sits where a retired one was (centre closer than half a small diameter). With
+    the flowing layer's bottom taken constant within each bin, the retirement level stepped
+    at every bin edge and the deposit slumped into the retired space (6 % of it in the
+    demo heap, 46 % in the 40 cm heap; docs/cost.md)."""
+    from scipy.spatial import cKDTree
+
+    retired = read_retired(retired_run)
+    last = next(iter(read_frames(dump_files(retired_run)[-1:])))
+    d_s = json.loads((retired_run / "scene.json").read_text())["scene"]["species"]["d_s"]
+    tree = cKDTree(np.column_stack([last["x"], last["y"], last["z"]]))
+    dist, _ = tree.query(np.column_stack([retired.x, retired.y, retired.z]))
+    assert retired.size > 100 and int((dist < 0.5 * d_s).sum()) == 0
+
+
+@pytest.mark.liggghts
 def test_the_analysis_of_a_retired_run_equals_that_of_the_same_particles_never_removed(
         retired_run: Path, tmp_path: Path) -> None:
     """Put the retired particles back, at rest where they were retired, into every later dump
