@@ -66,8 +66,9 @@ def test_nothing_falls_into_the_space_retired_particles_left(retired_run: Path) 
     last = next(iter(read_frames(dump_files(retired_run)[-1:])))
     d_s = json.loads((retired_run / "scene.json").read_text())["scene"]["species"]["d_s"]
     tree = cKDTree(np.column_stack([last["x"], last["y"], last["z"]]))
-    dist, _ = tree.query(np.column_stack([retired.x, retired.y, retired.z]))
-    assert retired.size > 100 and int((dist < 0.5 * d_s).sum()) == 0
+    gone = retired.step < last.timestep  # a dump still holds the particles retired at its step
+    dist, _ = tree.query(np.column_stack([retired.x, retired.y, retired.z])[gone])
+    assert int(gone.sum()) > 100 and int((dist < 0.5 * d_s).sum()) == 0
 
 
 @pytest.mark.liggghts
