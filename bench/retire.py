@@ -97,26 +97,32 @@ def cpu_of(d: Path) -> tuple[float, str]:
 def cost_curve(d: Path) -> np.ndarray:
     """(simulated time s, particles in the simulation, cumulative engine wall time s) per thermo line.
 
-    Each engine process restarts its clock; a process that resumes from step ``S`` is
-    charged from the time the run had spent to reach ``S``, so work repeated after a kill
-    is not counted twice.
+    Each engine process restarts its clock, and so does every ``run`` command within a
+    process (a rising feed switches its insertion between runs); a process that resumes
+    from step ``S`` is charged from the time the run had spent to reach ``S``, so work
+    repeated after a kill is not counted twice.
     """
     dt = json.loads((d / "scene.json").read_text())["derived"]["dt"]
     rows: list[tuple[float, int, float]] = []
-    offset = 0.0
+    offset, last_cpu = 0.0, 0.0
     for line in (d / "log.liggghts").read_text(errors="replace").splitlines():
         seg = _SEGMENT.match(line)
         if seg:
             start = int(seg.group(1)) * dt
             rows = [r for r in rows if r[0] <= start + 1e-12]
             offset = rows[-1][2] if rows else 0.0
+            last_cpu = 0.0
             continue
         m = _THERMO.match(line)
         if m:
             t = int(m.group(1)) * dt
+            cpu = float(m.group(4))
+            if cpu < last_cpu:  # a new run command within the process: its clock starts again
+                offset += last_cpu
+            last_cpu = cpu
             if rows and t <= rows[-1][0]:  # the setup thermo line of a resumed process repeats its start
                 continue
-            rows.append((t, int(m.group(2)), offset + float(m.group(4))))
+            rows.append((t, int(m.group(2)), offset + cpu))
     return np.array(rows, dtype=float)
 
 
