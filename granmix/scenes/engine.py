@@ -191,6 +191,7 @@ def engine_block(scene: Mapping[str, Any], species: list[dict[str, Any]]) -> dic
 
     masses = [sphere_mass(s["diameter"], s["density"]) for s in species]
     delivery = contact_delivery(con, int(run["steps_per_collision"]))
+    model, settings = contact_model(con)
     matrix = type_matrix(masses, t_c=con["t_c"], restitution=delivery["input_restitution"], kt_over_kn=con["kt_over_kn"],
                          gammat_over_gamman=float(con.get("tangential_damping", 1.0)))
     n_types = len(species) + 1
@@ -206,8 +207,8 @@ def engine_block(scene: Mapping[str, Any], species: list[dict[str, Any]]) -> dic
         "masses": masses,
         "contacts": [[vars(c) for c in row] for row in matrix],
         "friction": friction,
-        "contact_model": contact_model(con)[0],
-        "contact_settings": contact_model(con)[1],
+        "contact_model": model,
+        "contact_settings": settings,
         "rolling_friction": float(con.get("rolling_friction", 0.0)),
         "contact_delivery": delivery,
         "dt": dt,

@@ -20,6 +20,7 @@ import numpy as np
 
 from granmix.core.errors import ConfigError
 from granmix.core.ids import case_id
+from granmix.grids.cases import nest
 from granmix.core.schema import deep_merge, dotted_fields, load_schema, read_yaml, schema_defaults, validate
 
 #: Fields a factor may not vary: the points, the bed composition and the repeats set them.
@@ -39,16 +40,6 @@ def two_level_design(runs: int, factors: int) -> np.ndarray:
         raise ConfigError(f"{factors} factors need a design of more than {runs} runs (at most runs - 1 factors)")
     h = hadamard(runs)
     return np.asarray(h[:, 1:factors + 1], dtype=int)
-
-
-def _nest(dotted: str, value: Any) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    node = out
-    parts = dotted.split(".")
-    for part in parts[:-1]:
-        node = node.setdefault(part, {})
-    node[parts[-1]] = value
-    return out
 
 
 def load_screen(source: str | Path | Mapping[str, Any]) -> dict[str, Any]:
@@ -90,7 +81,7 @@ def load_screen(source: str | Path | Mapping[str, Any]) -> dict[str, Any]:
     for name, f in cfg["factors"].items():  # every level must make a valid chute with the shared fields
         for level in ("low", "high"):
             try:
-                load_chute(deep_merge(cfg["scene"], _nest(f["field"], f[level])))
+                load_chute(deep_merge(cfg["scene"], nest({f["field"]: f[level]})))
             except ConfigError as err:
                 raise ConfigError(f"{label}: screen.factors.{name}.{level} = {f[level]!r}: {err}") from err
     return cfg
@@ -151,7 +142,7 @@ def cases(cfg: Mapping[str, Any]) -> list[ScreenCase]:
                 for name, level in zip(names, levels):
                     f = cfg["factors"][name]
                     values[name] = f["high"] if level > 0 else f["low"]
-                    scene_over = deep_merge(scene_over, _nest(f["field"], values[name]))
+                    scene_over = deep_merge(scene_over, nest({f["field"]: values[name]}))
                 scene = load_chute(deep_merge(cfg["scene"], scene_over))
                 cid = case_id(scene)
                 scene["name"] = f"screen-{cid}"
