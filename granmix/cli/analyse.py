@@ -38,6 +38,12 @@ def register(subparsers: Any) -> None:
                         "default: detect and exclude the start-up transient")
     p.add_argument("--t-end", type=float, default=None, metavar="S",
                    help="use deposit laid down up to this simulated time (s)")
+    p.add_argument("--steady-tol", type=float, default=0.1, metavar="F",
+                   help="a time window is steady when its deposit centroid lies within F of the middle "
+                        "of the measured length (fraction of it; default 0.1)")
+    p.add_argument("--x-start", type=float, default=0.0, metavar="M",
+                   help="measure the deposit from the first bin edge at or past this streamwise position (m), "
+                        "e.g. past the feed zone; xbar_l is normalised on the rest (default 0: the whole heap)")
     p.add_argument("--kinematics", action="store_true",
                    help="also write kinematics.csv: local c_l, shear rate and w_l in the flowing layer")
     p.add_argument("--dump", action="append", default=None, metavar="FILE",
@@ -63,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         run_dir, bins=args.bins, threshold=args.threshold, threshold_factor=args.threshold_factor,
         blocks=args.blocks, t_start=args.t_start, t_end=args.t_end, kinematics=args.kinematics,
         require_finished=not args.allow_unfinished, dumps=args.dump, comm=comm,
-        allow_missing_frames=args.allow_missing_frames,
+        allow_missing_frames=args.allow_missing_frames, steady_tol=args.steady_tol, x_start=args.x_start,
     )
     if result is None:
         return 0

@@ -45,9 +45,18 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _conventions(args: argparse.Namespace) -> int:
+    from granmix.studies.sensitivity.conventions import measure_conventions, write_conventions
+
+    paths = write_conventions(measure_conventions(args.run_dirs), args.output)
+    print(paths["markdown"].read_text())
+    return 0
+
+
 def register(subparsers: Any) -> None:
     """Add ``sensitivity`` with its sub-commands to the granmix command line."""
-    p = subparsers.add_parser("sensitivity", help="screen the unstated modelling choices in the chute (plan, run, report)")
+    p = subparsers.add_parser("sensitivity", help="screen the unstated modelling choices in the chute (plan, run, report) "
+                               "and the analysis' conventions on finished heaps (conventions)")
     sub = p.add_subparsers(dest="sensitivity_command", required=True, metavar="STEP")
 
     q = sub.add_parser("plan", help="the screen's design, its runs and their estimated core-hours")
@@ -68,3 +77,9 @@ def register(subparsers: Any) -> None:
     add_workdir_option(q, required=True, help_text="the directory given to `sensitivity run`")
     q.add_argument("-o", "--output", required=True, help="report directory")
     q.set_defaults(func=_report)
+
+    q = sub.add_parser("conventions", help="measure finished heap runs under the analysis' conventions varied "
+                                           "(steady tolerance, later start, bins past the feed zone), no new runs")
+    q.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="finished heap run directories")
+    q.add_argument("-o", "--output", required=True, help="directory of conventions.csv and conventions.md")
+    q.set_defaults(func=_conventions)

@@ -118,7 +118,7 @@ class Profile:
         return pd.DataFrame({
             "bin": np.arange(c.size),
             "x_lo_m": self.edges[:-1], "x_hi_m": self.edges[1:], "x_centre_m": self.centres,
-            "x_over_L": self.centres / self.heap_length,
+            "x_over_L": (self.centres - self.edges[0]) / self.heap_length,
             "n_small": self.n_small, "n_large": self.n_large,
             "volume_small_m3": self.v_small, "volume_large_m3": self.v_large,
             "c_l": c,

@@ -47,12 +47,12 @@ from granmix.measure.centroid import Profile
 from granmix.measure.dumps import DumpSequence, check_dump_sequence, dump_files
 from granmix.measure.retired import read_retired
 from granmix.measure.heap_input import FramePlan, load_scene, track_frames
-from granmix.measure.heap_metrics import Request, finish
+from granmix.measure.heap_metrics import STEADY_TOL, Request, finish
 from granmix.measure.kinematics import Kinematics
 from granmix.measure.parallel import Communicator
 from granmix.measure.surface import bin_edges
 
-__all__ = ["THRESHOLD_FACTOR", "analyse_run", "RunAnalysis"]
+__all__ = ["THRESHOLD_FACTOR", "analyse_run", "analyse_variants", "RunAnalysis"]
 
 #: Default threshold factor f in v_th = f * sqrt(g d_s).
 THRESHOLD_FACTOR: float = 0.1
@@ -92,6 +92,8 @@ def analyse_run(
     dumps: Sequence[str | os.PathLike[str]] | None = None,
     comm: Communicator | None = None,
     allow_missing_frames: bool = False,
+    steady_tol: float = STEADY_TOL,
+    x_start: float = 0.0,
 ) -> RunAnalysis | None:
     """Measure a heap run's deposit: profile, ``xbar_l`` with uncertainty, ``delta``.
 
@@ -127,6 +129,13 @@ def analyse_run(
         Measure a dump sequence with missing or empty frames
         (:func:`granmix.measure.dumps.check_dump_sequence`) instead of refusing it; the
         metrics then list them under ``frames.missing``.
+    steady_tol : float
+        A time window is steady when its deposit centroid lies within this of the middle
+        of the measured length (fraction of it; default :data:`STEADY_TOL`).
+    x_start : float
+        Measure the deposit from the first bin edge at or past this streamwise position
+        (m), e.g. past the feed zone; ``xbar_l`` is then normalised on the rest of the
+        heap. Default 0: the whole heap.
 
     Returns
     -------
@@ -138,10 +147,56 @@ def analyse_run(
         When a frame the run must have dumped is missing or empty, or frames are out of
         order (naming the files), unless ``allow_missing_frames`` accepts the first two.
     """
+    out = analyse_variants(
+        run_dir, [{"t_start": t_start, "t_end": t_end, "steady_tol": steady_tol, "x_start": x_start}],
+        bins=bins, threshold=threshold, threshold_factor=threshold_factor, blocks=blocks, kinematics=kinematics,
+        kinematics_along_bins=kinematics_along_bins, kinematics_normal_bins=kinematics_normal_bins,
+        require_finished=require_finished, dumps=dumps, comm=comm, allow_missing_frames=allow_missing_frames)
+    return None if out is None else out[0]
+
+
+def analyse_variants(
+    run_dir: str | os.PathLike[str],
+    variants: Sequence[dict[str, Any]],
+    bins: int = 20,
+    threshold: float | None = None,
+    threshold_factor: float = THRESHOLD_FACTOR,
+    blocks: int = 8,
+    kinematics: bool = False,
+    kinematics_along_bins: int = 4,
+    kinematics_normal_bins: int = 10,
+    require_finished: bool = True,
+    dumps: Sequence[str | os.PathLike[str]] | None = None,
+    comm: Communicator | None = None,
+    allow_missing_frames: bool = False,
+) -> list[RunAnalysis] | None:
+    """Measure one run's deposit under several analysis conventions, reading its frames once.
+
+    Parameters
+    ----------
+    run_dir : path
+        The run directory.
+    variants : sequence of dict
+        Each the conventions of one measurement, any of ``t_start``, ``t_end`` (s),
+        ``steady_tol`` and ``x_start`` (m), as in :func:`analyse_run` (absent: its default),
+        ``t_delay`` (s): start that much after the detected steady start, and
+        ``t_delay_fraction``: likewise, a fraction of the steady span.
+    bins, threshold, threshold_factor, blocks, kinematics, kinematics_along_bins, \
+kinematics_normal_bins, require_finished, dumps, comm, allow_missing_frames
+        As in :func:`analyse_run`, shared by all variants.
+
+    Returns
+    -------
+    list of RunAnalysis (one per variant, in order) on rank 0, None on the other ranks.
+    """
     wall0 = time.perf_counter()
     comm = comm or Communicator(None)
     run_dir = Path(run_dir)
     scene = load_scene(run_dir)
+    if bins < 2:
+        raise AnalysisError(f"bins must be >= 2, got {bins}")
+    for v in variants:
+        _check_variant(v, scene.heap_length, bins)
     run_info = _run_record(run_dir, require_finished)
     given = [Path(p) for p in dumps] if dumps is not None else dump_files(run_dir)
     if not given:
@@ -150,8 +205,6 @@ def analyse_run(
     files = _readable(run_dir, given, expect)
     if blocks < 1:
         raise AnalysisError(f"blocks must be >= 1, got {blocks}")
-    if t_start is not None and t_end is not None and not t_end > t_start:
-        raise AnalysisError(f"t_end ({t_end} s) must be after t_start ({t_start} s)")
     v_th = threshold if threshold is not None else threshold_factor * math.sqrt(GRAVITY * scene.d_small)
     if not v_th > 0:
         raise AnalysisError(f"the speed threshold must be > 0 m/s, got {v_th}")
@@ -163,12 +216,42 @@ def analyse_run(
     if tracks is None:
         return None
     rule = f"{threshold_factor} * sqrt(g d_s)" if threshold is None else "given"
-    request = Request(blocks=blocks, t_start=t_start, t_end=t_end, threshold_rule=rule, started=wall0)
     sequence = _accepted(run_dir, check_dump_sequence(given, frame_steps=tracks.steps.tolist(), **expect),
                          allow_missing_frames)
-    metrics, profile, kin = finish(run_dir, scene, plan, tracks, request, run_info)
-    metrics["frames"]["missing"] = _missing_entries(sequence, run_dir)
-    return RunAnalysis(metrics=metrics, profile=profile, kinematics=kin)
+    results = []
+    for v in variants:
+        request = Request(blocks=blocks, t_start=v.get("t_start"), t_end=v.get("t_end"), threshold_rule=rule,
+                          started=wall0, steady_tol=v.get("steady_tol", STEADY_TOL), x_start=v.get("x_start", 0.0),
+                          t_delay=v.get("t_delay", 0.0), t_delay_fraction=v.get("t_delay_fraction", 0.0))
+        metrics, profile, kin = finish(run_dir, scene, plan, tracks, request, run_info)
+        metrics["frames"]["missing"] = _missing_entries(sequence, run_dir)
+        results.append(RunAnalysis(metrics=metrics, profile=profile, kinematics=kin))
+    return results
+
+
+def _check_variant(v: dict[str, Any], length: float, bins: int) -> None:
+    """Refuse an analysis convention that cannot be measured, before any frame is read."""
+    allowed = {"t_start", "t_end", "steady_tol", "x_start", "t_delay", "t_delay_fraction"}
+    unknown = sorted(set(v) - allowed)
+    if unknown:
+        raise AnalysisError(f"unknown analysis convention(s) {unknown}; allowed: {sorted(allowed)}")
+    t0, t1 = v.get("t_start"), v.get("t_end")
+    if t0 is not None and t1 is not None and not t1 > t0:
+        raise AnalysisError(f"t_end ({t1} s) must be after t_start ({t0} s)")
+    delay, frac = v.get("t_delay", 0.0), v.get("t_delay_fraction", 0.0)
+    if not 0.0 <= frac < 1.0:
+        raise AnalysisError(f"t_delay_fraction = {frac}: allowed 0 <= t_delay_fraction < 1")
+    if delay < 0.0 or ((delay > 0.0 or frac > 0.0) and (t0 is not None or t1 is not None)):
+        raise AnalysisError(f"t_delay = {delay} s: allowed >= 0 s, and a delay only with the transient detected "
+                            f"(no t_start or t_end)")
+    tol = v.get("steady_tol", STEADY_TOL)
+    if not 0.0 < tol <= 0.5:
+        raise AnalysisError(f"steady_tol = {tol}: allowed 0 < steady_tol <= 0.5 (a fraction of the heap length)")
+    x0 = v.get("x_start", 0.0)
+    last = length * (bins - 2) / bins
+    if not 0.0 <= x0 <= last * (1 + 1e-9):
+        raise AnalysisError(f"x_start = {x0} m: allowed 0 <= x_start <= {last:.6g} m (at least 2 of the "
+                            f"{bins} streamwise bins of the {length:.6g} m heap must remain)")
 
 
 #: Problems of a dump sequence that ``allow_missing_frames`` accepts.

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -64,6 +64,19 @@ class Request:
         How the speed threshold was set, as metrics.json states it.
     started : float
         ``time.perf_counter()`` when the analysis began.
+    steady_tol : float
+        A window is steady when its deposit centroid lies within this of ``L/2``
+        (fraction of the measured length).
+    x_start : float
+        The deposit is measured from the first bin edge at or past this streamwise
+        position (m; 0: the whole heap, the feed zone included), over the rest of the
+        heap, ``xbar_l`` normalised on that range.
+    t_delay : float
+        With the transient detected: start this much later than the detected steady
+        start (s), on a window boundary of the dumps.
+    t_delay_fraction : float
+        Likewise, a fraction of the time from the detected steady start to the last dump
+        (added to ``t_delay``).
     """
 
     blocks: int
@@ -71,6 +84,10 @@ class Request:
     t_end: float | None
     threshold_rule: str
     started: float
+    steady_tol: float = STEADY_TOL
+    x_start: float = 0.0
+    t_delay: float = 0.0
+    t_delay_fraction: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -117,8 +134,27 @@ def _deposit(tracks: Tracks, plan: FramePlan) -> _Deposit:
                     volume=4.0 / 3.0 * np.pi * final.r ** 3, bin=pbin, frame=frames)
 
 
+def _past(dep: _Deposit, plan: FramePlan, length: float,
+          x_start: float) -> tuple[_Deposit, FramePlan, float, np.ndarray]:
+    """The deposit and the bins from the first bin edge at or past ``x_start`` (m).
+
+    Positions are returned from that edge, so the centroid of what is left is measured
+    on its own length; also returned: that length (m) and the bins' real edges (m).
+    """
+    if x_start <= 0.0:
+        return dep, plan, length, plan.edges
+    p0 = int(np.searchsorted(plan.edges, x_start - 1e-9 * length))
+    if p0 > plan.bins - 2:
+        raise AnalysisError(f"x_start = {x_start} m leaves fewer than 2 of the {plan.bins} streamwise bins of "
+                            f"[0, {length}] m; allowed: 0 <= x_start <= {plan.edges[-3]:.6g} m")
+    x0 = float(plan.edges[p0])
+    shifted = np.where(dep.bin >= p0, dep.bin - p0, -1)
+    return (replace(dep, x=dep.x - x0, bin=shifted), replace(plan, edges=plan.edges[p0:] - x0),
+            length - x0, plan.edges[p0:])
+
+
 def _windows(dep: _Deposit, times: np.ndarray, blocks: int, plan: FramePlan,
-             length: float) -> tuple[list[np.ndarray], list[dict[str, Any]]]:
+             length: float, steady_tol: float = STEADY_TOL) -> tuple[list[np.ndarray], list[dict[str, Any]]]:
     """The time windows over all frames and their series entries of metrics.json."""
     nf = times.size
     windows = [w for w in np.array_split(np.arange(nf), min(blocks, nf)) if w.size]
@@ -133,7 +169,7 @@ def _windows(dep: _Deposit, times: np.ndarray, blocks: int, plan: FramePlan,
             "frames": [int(w[0]), int(w[-1])],
             "n_deposited": int(np.isin(dep.frame[0], w).sum()),
             "deposit_centroid": xv,
-            "steady": bool(vtot > 0 and abs(xv - 0.5) <= STEADY_TOL),
+            "steady": bool(vtot > 0 and abs(xv - 0.5) <= steady_tol),
             "xbar_l": xbar_from_volumes(wl[g], wa[g], plan.centres, length),
         })
     return windows, series
@@ -167,6 +203,16 @@ def _select(times: np.ndarray, windows: list[np.ndarray], series: list[dict[str,
         selection = {"method": "transient excluded automatically", "steady": True,
                      "windows_excluded": first_steady}
     selection["t_start_s"] = float(times[chosen[0] - 1]) if chosen[0] > 0 else 0.0
+    delay = request.t_delay + request.t_delay_fraction * (float(times[-1]) - selection["t_start_s"])
+    if delay > 0.0:
+        start = selection["t_start_s"] + delay
+        begins = np.where(chosen > 0, times[np.maximum(chosen - 1, 0)], 0.0)
+        chosen = chosen[begins >= start - 1e-9]
+        if chosen.size == 0:
+            raise AnalysisError(f"starting {delay:.6g} s after the steady start "
+                                f"({selection['t_start_s']:.6g} s) leaves no frame; the last is at {times[-1]:.6g} s")
+        selection["t_delay_s"] = delay
+        selection["t_start_s"] = float(times[chosen[0] - 1])
     selection["t_end_s"] = float(times[-1])
     return chosen, selection
 
@@ -306,11 +352,16 @@ def finish(run_dir: Path, scene: SceneInfo, plan: FramePlan, tracks: Tracks, req
     kinematics : Kinematics or None
         When the plan measured kinematics.
     """
-    L = scene.heap_length
-    dep = _deposit(tracks, plan)
-    windows, series = _windows(dep, tracks.times, request.blocks, plan, L)
+    if request.x_start < 0.0 or not 0.0 < request.steady_tol <= 0.5:
+        raise AnalysisError(f"x_start must be >= 0 m (got {request.x_start}) and steady_tol in (0, 0.5] "
+                            f"(got {request.steady_tol})")
+    full_plan = plan
+    dep, plan, L, real_edges = _past(_deposit(tracks, full_plan), full_plan, scene.heap_length, request.x_start)
+    windows, series = _windows(dep, tracks.times, request.blocks, plan, L, request.steady_tol)
     chosen, selection = _select(tracks.times, windows, series, request)
     m = _measure(run_dir, dep, chosen, selection, request.blocks, plan, L)
+    m = replace(m, profile=replace(m.profile, edges=real_edges))
+    selection["steady_tol"] = request.steady_tol
     sel_stats = [tracks.stats[i] for i in chosen]
     main = m.main
     wall = run_info.get("wall_time_s")
@@ -327,12 +378,13 @@ def finish(run_dir: Path, scene: SceneInfo, plan: FramePlan, tracks: Tracks, req
         "class": classify_offset(m.centroid.offset, main["xbar_l_se"]),
         "mixed_band": MIXED_BAND,
         "bins": plan.bins,
-        "heap_length_m": L,
+        "heap_length_m": scene.heap_length,
+        "measured_from_m": float(real_edges[0]),
         "deposit": _deposit_block(m, dep, scene.feed_volume_fraction_large),
         "selection": selection,
         "xbar_l_whole_deposit": _whole_deposit_xbar(dep, plan, L),
         "windows": series,
-        "flowing_layer": _layer_block(sel_stats, m, plan, request, scene.d_large),
+        "flowing_layer": _layer_block(sel_stats, m, full_plan, request, scene.d_large),
         "frames": {
             "n": int(tracks.steps.size), "first_step": int(tracks.steps[0]),
             "last_step": int(tracks.steps[-1]), "particles_last": int(tracks.final.ids.size),

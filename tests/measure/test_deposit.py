@@ -123,3 +123,76 @@ def test_dump_without_a_needed_column_is_refused(tmp_path):
     last.write_text(last.read_text().replace(" vz ", " omega ", 1))
     with pytest.raises(DumpFormatError, match=rf"{last.name}: line 9: column\(s\) \['vz'\] missing"):
         analyse_run(h.run_dir)
+
+
+def test_variants_read_the_frames_once_and_equal_separate_analyses(tmp_path, monkeypatch):
+    from granmix.measure import deposit
+
+    h = rising_heap_run(tmp_path / "run", seed=2)
+    calls = []
+    real = deposit.track_frames
+    monkeypatch.setattr(deposit, "track_frames", lambda *a, **k: calls.append(1) or real(*a, **k))
+    out = deposit.analyse_variants(h.run_dir, [{}, {"t_start": 2.0, "t_end": 3.0}, {"steady_tol": 0.3}])
+    assert len(calls) == 1 and len(out) == 3
+    monkeypatch.setattr(deposit, "track_frames", real)
+    base, ranged = analyse_run(h.run_dir).metrics, analyse_run(h.run_dir, t_start=2.0, t_end=3.0).metrics
+    for key in ("xbar_l", "xbar_l_se", "deposit", "windows", "selection"):
+        assert out[0].metrics[key] == base[key]
+    for key in ("xbar_l", "xbar_l_se", "deposit"):
+        assert out[1].metrics[key] == ranged[key]
+    # a looser steadiness tolerance never excludes more of the start-up transient
+    assert out[2].metrics["selection"]["windows_excluded"] <= base["selection"]["windows_excluded"]
+    assert out[2].metrics["selection"]["steady_tol"] == 0.3
+
+
+def test_x_start_measures_the_rest_of_the_heap_on_its_own_length(tmp_path):
+    h = rising_heap_run(tmp_path / "run", seed=7)
+    whole = analyse_run(h.run_dir, t_start=1.0)
+    L = whole.metrics["heap_length_m"]
+    edges = whole.profile.edges
+    # 0.12 L is not a bin edge: the measurement starts at the next one, 0.15 L
+    part = analyse_run(h.run_dir, t_start=1.0, x_start=0.12 * L)
+    p0 = 3
+    assert part.metrics["measured_from_m"] == pytest.approx(edges[p0])
+    assert part.metrics["bins"] == 17 and part.profile.edges[0] == pytest.approx(edges[p0])
+    c = whole.profile.c_l[p0:]
+    x = whole.profile.centres[p0:] - edges[p0]
+    assert part.metrics["xbar_l"] == pytest.approx(np.sum(x * c) / np.sum(c) / (L - edges[p0]), rel=1e-12)
+    assert part.metrics["deposit"]["n_particles"] == (whole.profile.n_small[p0:].sum()
+                                                      + whole.profile.n_large[p0:].sum())
+    # the flowing layer is measured over the whole heap either way
+    assert part.metrics["flowing_layer"]["delta_m"] == whole.metrics["flowing_layer"]["delta_m"]
+    prof = part.profile.to_pandas()
+    assert prof["x_over_L"].iloc[0] == pytest.approx(0.5 / 17)
+
+
+@pytest.mark.parametrize("variant, match", [
+    ({"x_start": -0.01}, "x_start = -0.01 m: allowed 0 <= x_start"),
+    ({"x_start": 10.0}, "at least 2 of the 20 streamwise bins"),
+    ({"steady_tol": 0.0}, "steady_tol = 0.0: allowed 0 < steady_tol <= 0.5"),
+    ({"steady_tol": 0.7}, "steady_tol = 0.7"),
+    ({"t_begin": 1.0}, r"unknown analysis convention\(s\) \['t_begin'\]"),
+    ({"t_delay_fraction": 1.0}, "t_delay_fraction = 1.0: allowed 0 <= t_delay_fraction < 1"),
+    ({"t_delay": -1.0}, "t_delay = -1.0 s: allowed >= 0 s"),
+])
+def test_bad_conventions_are_refused_before_any_frame_is_read(tmp_path, monkeypatch, variant, match):
+    from granmix.measure import deposit
+
+    h = rising_heap_run(tmp_path / "run", seed=2)
+    monkeypatch.setattr(deposit, "track_frames", lambda *a, **k: pytest.fail("frames were read"))
+    with pytest.raises(AnalysisError, match=match):
+        deposit.analyse_variants(h.run_dir, [{}, variant])
+
+
+def test_a_later_start_drops_the_first_steady_windows(tmp_path):
+    from granmix.measure.deposit import analyse_variants
+
+    h = rising_heap_run(tmp_path / "run", seed=2)
+    base, later = (r.metrics for r in analyse_variants(h.run_dir, [{}, {"t_delay": 1.0}]))
+    t0 = base["selection"]["t_start_s"]
+    assert later["selection"]["t_start_s"] == pytest.approx(t0 + 1.0, abs=1e-9)
+    assert later["deposit"]["n_particles"] == int(np.sum((h.deposit_time > t0 + 1.0) & (h.deposit_time <= 4.0)))
+    with pytest.raises(AnalysisError, match="leaves no frame"):
+        analyse_variants(h.run_dir, [{"t_delay": 50.0}])
+    with pytest.raises(AnalysisError, match="only with the transient detected"):
+        analyse_variants(h.run_dir, [{"t_delay": 1.0, "t_start": 0.5}])

@@ -96,3 +96,25 @@ def test_python_api_matches_the_command(heap: Path, metrics: dict) -> None:
     assert res is not None
     assert res.metrics["xbar_l"] == metrics["xbar_l"]
     assert res.metrics["xbar_l_se"] == metrics["xbar_l_se"]
+
+
+def test_the_conventions_study_measures_the_same_dumps_its_baseline_as_analyse(heap: Path, metrics: dict,
+                                                                               tmp_path: Path) -> None:
+    """`granmix sensitivity conventions` on a real heap: one row per convention, the baseline is `analyse`'s."""
+    import pandas as pd
+
+    from granmix.cli import main
+
+    assert main(["sensitivity", "conventions", str(heap), "-o", str(tmp_path)]) == 0
+    t = pd.read_csv(tmp_path / "conventions.csv").set_index("convention")
+    assert len(t) == 7 and (tmp_path / "conventions.md").exists()
+    assert t.loc["baseline", "xbar_l"] == pytest.approx(metrics["xbar_l"], abs=1e-6)
+    assert t.loc["baseline", "dxbar_l"] == 0
+    feed = json.loads((heap / "scene.json").read_text())["scene"]["geometry"]["feed_length"]
+    assert t.loc["past the feed zone", "x_start_m"] >= feed - 1e-12
+    assert t.loc["past twice the feed zone", "x_start_m"] >= 2 * feed - 1e-12
+    t0 = t.loc["baseline", "t_start_s"]
+    span = t.loc["baseline", "t_end_s"] - t0
+    assert t.loc["start a quarter later", "t_start_s"] >= t0 + 0.25 * span - 1e-9
+    assert t.loc["start half later", "t_start_s"] >= t0 + 0.5 * span - 1e-9
+    assert t.loc["start half later", "n_deposited"] < t.loc["baseline", "n_deposited"]

@@ -105,3 +105,16 @@ def test_a_screen_runs_in_the_engine_and_reports(tmp_path: Path, liggghts_exe: s
     assert "| kt |" in (tmp_path / "report" / "report.md").read_text()
     case = json.loads(next(work.glob("*/case.json")).read_text())
     assert set(case["levels"]) == {"kt", "lf"}
+
+
+def test_the_conventions_study_refuses_what_is_not_a_heap_run(tmp_path):
+    from granmix.core.errors import AnalysisError
+    from granmix.runs.rundir import render
+    from granmix.studies.sensitivity.conventions import measure_conventions
+
+    with pytest.raises(AnalysisError, match="no scene.json"):
+        measure_conventions([tmp_path])
+    case = cases(load_screen("workflow/config/sensitivity.yaml"))[0]
+    chute = render(case.scene, tmp_path / "chute", scene_type="chute")
+    with pytest.raises(AnalysisError, match="scene_type is 'chute'; allowed: 'heap'"):
+        measure_conventions([chute])
