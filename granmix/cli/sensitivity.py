@@ -53,6 +53,27 @@ def _conventions(args: argparse.Namespace) -> int:
     return 0
 
 
+def _heap40(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from granmix.core.errors import ConfigError
+    from granmix.core.io import make_dirs, write_text_atomic
+    from granmix.studies.sensitivity.heap import grid_runs, heap_table
+
+    runs: list[tuple[str, Any]] = grid_runs(args.config, args.results) if args.config else []
+    for spec in args.run:
+        label, sep, path = spec.partition("=")
+        if not sep or not label or not path:
+            raise ConfigError(f"--run {spec!r}: expected LABEL=RUN_DIR, e.g. --run plain=runs/cost/plain-...")
+        runs.append((label, path))
+    table = heap_table(runs)
+    out = Path(args.output)
+    make_dirs(out.parent)
+    write_text_atomic(out, table.to_csv(index=False, float_format="%.6g"))
+    print(table.to_string(index=False))
+    return 0
+
+
 def register(subparsers: Any) -> None:
     """Add ``sensitivity`` with its sub-commands to the granmix command line."""
     p = subparsers.add_parser("sensitivity", help="screen the unstated modelling choices in the chute (plan, run, report) "
@@ -83,3 +104,12 @@ def register(subparsers: Any) -> None:
     q.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="finished heap run directories")
     q.add_argument("-o", "--output", required=True, help="directory of conventions.csv and conventions.md")
     q.set_defaults(func=_conventions)
+
+    q = sub.add_parser("heap40", help="one row per analysed heap run of a confirmation grid (and of --run "
+                                      "directories), with the factors each varied: docs/fidelity/heap40.csv")
+    q.add_argument("config", nargs="?", default=None, help="the confirmation grid YAML (workflow/config/fidelity-heap.yaml)")
+    q.add_argument("--results", default="results", help="the results root the workflow wrote (default results)")
+    q.add_argument("--run", action="append", default=[], metavar="LABEL=RUN_DIR",
+                   help="also tabulate this analysed heap run directory under LABEL (repeatable)")
+    q.add_argument("-o", "--output", required=True, help="the CSV to write")
+    q.set_defaults(func=_heap40)

@@ -118,3 +118,56 @@ def test_the_conventions_study_refuses_what_is_not_a_heap_run(tmp_path):
     chute = render(case.scene, tmp_path / "chute", scene_type="chute")
     with pytest.raises(AnalysisError, match="scene_type is 'chute'; allowed: 'heap'"):
         measure_conventions([chute])
+
+
+def _finished_heap(tmp_path: Path, name: str, xbar: float, wall: float, ranks: int = 1, **feed: float) -> Path:
+    from granmix.runs.rundir import render, write_metrics, write_run_record
+
+    out = render("tiny", tmp_path / name, {"run": {"duration": 2}, "feed": feed} if feed else {"run": {"duration": 2}})
+    write_run_record(out, {"wall_time_s": wall, "ranks": ranks, "steps": 1, "particles": 10})
+    write_metrics(out, {"xbar_l": xbar, "xbar_l_se": 0.01, "simulated_time_s": 2.0})
+    return out
+
+
+def test_the_heap_table_names_each_rows_factor_levels_and_its_cpu_time(tmp_path):
+    from granmix.studies.sensitivity.heap import COLUMNS, heap_table
+
+    base = _finished_heap(tmp_path, "base", 0.6, wall=100.0, ranks=2)
+    high = _finished_heap(tmp_path, "high", 0.55, wall=50.0, drop_height=0.1)
+    (high / "bench-cpu.json").write_text(json.dumps({"cpu_s": 61.5}))
+    t = heap_table([("baseline", base), ("drop-0.1", high)])
+    assert list(t.columns) == list(COLUMNS) + ["feed.drop_height"]
+    assert list(t["feed.drop_height"]) == [0.03, 0.1]
+    assert list(t["cpu_s"]) == [200.0, 61.5]  # wall time x ranks, or what the bench measured
+    assert list(t["xbar_l"]) == [0.6, 0.55] and list(t["duration_s"]) == [2.0, 2.0]
+
+
+def test_the_heap_table_refuses_runs_it_cannot_tabulate(tmp_path):
+    from granmix.core.errors import AnalysisError, ConfigError
+    from granmix.runs.rundir import render
+    from granmix.studies.sensitivity.heap import heap_table
+
+    with pytest.raises(AnalysisError, match="no analysed heap run"):
+        heap_table([])
+    bare = render("tiny", tmp_path / "bare", {"run": {"duration": 2}})
+    with pytest.raises(ConfigError, match="no run.json; run and analyse it first"):
+        heap_table([("x", bare)])
+    case = cases(load_screen("workflow/config/sensitivity.yaml"))[0]
+    chute = render(case.scene, tmp_path / "chute", scene_type="chute")
+    with pytest.raises(ConfigError, match="scene_type is 'chute'; allowed: 'heap'"):
+        heap_table([("x", chute)])
+
+
+def test_the_confirmation_grid_is_the_anchors_in_the_40_cm_heap_one_series_per_level():
+    from granmix.grids.cases import load_grid
+
+    grid = load_grid("workflow/config/fidelity-heap.yaml")
+    assert [s.name for s in grid.series][:3] == ["baseline", "drop-0.15", "inlet-0"]
+    for s in grid.series:
+        assert sorted(c.get("species.R_rho") for c in s.cases) == [1, 2, 3]
+        for c in s.cases:
+            assert (c.get("geometry.width"), c.get("species.R_d"), c.get("feed.c_l"), c.get("run.duration")) == \
+                (0.4, 1.5, 0.1, 16)
+            assert c.get("run.retire") == {"interval": 1, "depth": 4, "skin": 2}
+    assert {c.get("feed.drop_height") for c in grid.series_named("drop-0.15").cases} == {0.15}
+    assert {c.get("feed.inlet_speed") for c in grid.series_named("inlet-0").cases} == {0.0}
