@@ -1,0 +1,267 @@
+"""Tests of granmix.measure.heap_layer: the heap's flowing layer as a calibration table.
+
+Synthetic heap runs (frames of :func:`tests.synthetic.flowing_layer_frames` written as a
+run directory) have a known linear velocity profile, ``c_l`` and large-particle normal
+drift; one real LIGGGHTS run of the ``tiny`` preset checks the table on a real heap.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from granmix.core.errors import AnalysisError
+from granmix.measure.heap_layer import HEAP_TABLE_COLUMNS, measure_heap_run
+from granmix.measure.layer import TABLE_COLUMNS, select_bins
+from granmix.studies.calibration.fit import fit_table
+
+from tests.synthetic import D_LARGE, D_SMALL, flowing_layer_frames, sphere_volume, write_frame, write_scene_json
+
+LENGTH = 0.1      # m, heap length and along-surface extent of the layer
+DEPTH = 0.02      # m, flowing-layer depth normal to the surface
+GAMMA = 20.0      # 1/s, du/dn
+ANGLE = 25.0      # deg
+N_PART = 4000
+N_FRAMES = 40
+FRAME_DT = 0.05   # s between frames
+DT = 1e-4         # s, time step
+NORMAL_BINS = 6   # 6 d_l = 18 mm: every bin inside the 20 mm layer
+C1, C2 = 0.1, 0.4  # the model the synthetic drift is built from
+
+
+def interior_c(c: float) -> float:
+    """Large volume concentration below the top bin: a species' centres fill ``[-DEPTH, -r]``
+    uniformly, so the large volume is spread over a thinner band than the small."""
+    rl, rs = D_LARGE / 2, D_SMALL / 2
+    return (c / (DEPTH - rl)) / (c / (DEPTH - rl) + (1 - c) / (DEPTH - rs))
+
+
+def interior_w_l(c: float, w_in: float) -> float:
+    """``w_L - w_mix`` below the top bin when large particles drift at ``w_in`` and small ones at
+    ``-c w_in / (1 - c)`` (zero mixture drift at the layer's mean ``c``)."""
+    return (1 - interior_c(c)) * w_in / (1 - c)
+
+
+def gap_for(c: float, phi: float = 0.6) -> float:
+    """Plate distance that makes the interior solid fraction ``phi``."""
+    v_s, v_l = sphere_volume(D_SMALL), sphere_volume(D_LARGE)
+    p_l = (c / v_l) / (c / v_l + (1 - c) / v_s)
+    g = math.hypot(1.0, math.tan(math.radians(ANGLE)))
+    dens = N_PART * (p_l * v_l / (DEPTH - D_LARGE / 2) + (1 - p_l) * v_s / (DEPTH - D_SMALL / 2))
+    return float(dens / (LENGTH * g * phi))
+
+
+def synthetic_heap(run_dir: Path, c: float, w_in: float, seed: int = 0) -> Path:
+    """A finished heap run directory whose frames are independent draws of one flowing layer."""
+    (run_dir / "post").mkdir(parents=True)
+    every = int(round(FRAME_DT / DT))
+    write_scene_json(run_dir, LENGTH, DT, c, dump_every=every, steps_total=every * N_FRAMES)
+    doc = json.loads((run_dir / "scene.json").read_text())
+    gap = gap_for(c)
+    doc["derived"]["geometry"] = {"gap": gap}
+    doc["scene"] = {"species": {"d_s": D_SMALL, "R_d": 1.5, "R_rho": 1.0}, "feed": {"c_l": c},
+                    "run": {"seed": seed}, "geometry": {"gap": gap}}
+    (run_dir / "scene.json").write_text(json.dumps(doc))
+    frames = flowing_layer_frames(n_frames=N_FRAMES, n_particles=N_PART, c_l=c, shear_rate=GAMMA, w_l=w_in,
+                                  depth=DEPTH, length=LENGTH, angle_deg=ANGLE, seed=seed)
+    ids = np.arange(1, N_PART + 1)
+    for k, f in enumerate(frames, start=1):
+        cols = {"x": f.x, "y": np.full(N_PART, gap / 2), "z": f.z, "vx": f.vx, "vz": f.vz}
+        with open(run_dir / "post" / f"dump.{k * every}.liggghts", "w") as fh:
+            write_frame(fh, k * every, ids, np.where(f.is_large, 2, 1), cols,
+                        box=(-0.01, 0.11, 0.0, gap, -0.05, 0.1))
+    (run_dir / "run.json").write_text(json.dumps({"wall_time_s": 1.0, "ranks": 1, "steps": every * N_FRAMES}))
+    return run_dir
+
+
+def w_for(c: float) -> float:
+    """Drift that puts the interior bins on ``y = (1 - c)(C1 + C2 c)``."""
+    ci = interior_c(c)
+    y = (1 - ci) * (C1 + C2 * ci)
+    return y * GAMMA * D_SMALL * (1 - c) / (1 - ci)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[float, Path]:
+    base = tmp_path_factory.mktemp("heap_layer")
+    return {c: synthetic_heap(base / f"c{c}", c, w_for(c), seed=i) for i, c in enumerate((0.25, 0.7))}
+
+
+@pytest.fixture(scope="module")
+def tables(runs: dict[float, Path]) -> dict:
+    return {c: measure_heap_run(d, t_start=0.0, normal_bins=NORMAL_BINS) for c, d in runs.items()}
+
+
+def interior(table):
+    """Bins below the top one (whose concentration the particle radii make differ)."""
+    return table[table["z_d_l"] < -0.5]
+
+
+# --------------------------------------------------------------------------- known answers
+
+
+def test_columns_are_the_chute_table_then_the_heap_ones(tables: dict) -> None:
+    t = tables[0.25]
+    assert list(t.columns) == list(HEAP_TABLE_COLUMNS)
+    assert list(t.columns[:len(TABLE_COLUMNS)]) == list(TABLE_COLUMNS)
+    assert len(t) == 4 * NORMAL_BINS
+    assert set(t["role"]) == {"heap"} and set(t["c_l0"]) == {0.25} and set(t["R_d"]) == {1.5}
+    assert t["t_lo"].iloc[0] == 0.0 and t["t_hi"].iloc[0] == pytest.approx(N_FRAMES * FRAME_DT)
+    assert sorted(set(t["z_d_l"])) == pytest.approx([-5.5, -4.5, -3.5, -2.5, -1.5, -0.5])
+    assert sorted(set(t["x_lo_m"])) == pytest.approx([0.0, 0.025, 0.05, 0.075])
+    assert (t["n_blocks"] == 8).all()
+
+
+@pytest.mark.parametrize("c", [0.25, 0.7])
+def test_shear_rate_c_l_and_w_l_recovered_within_their_errors(tables: dict, c: float) -> None:
+    t = interior(tables[c])
+    truth = {"shear_rate": GAMMA, "c_l": interior_c(c), "w_l": interior_w_l(c, w_for(c)),
+             "y": interior_w_l(c, w_for(c)) / (GAMMA * D_SMALL)}
+    for col, value in truth.items():
+        se = t[f"{col}_se"].to_numpy()
+        assert np.all(se > 0), col
+        z = (t[col].to_numpy() - value) / se
+        # 20 bins per quantity: a 3.5-sigma excursion has probability ~1e-2 over the family
+        assert np.all(np.abs(z) < 3.5), (col, z)
+    # the block errors are honest: z-scores of w_l scatter by about 1
+    zw = (t["w_l"] - truth["w_l"]) / t["w_l_se"]
+    assert 0.5 < zw.std() < 1.6
+    assert t["solid_fraction"].to_numpy() == pytest.approx(0.6, rel=0.05)
+
+
+def test_velocity_profile_delta_and_inertial_number(tables: dict) -> None:
+    t = tables[0.25]
+    # u = GAMMA (n + DEPTH) about the true surface line; the fitted surface (the dense column's
+    # top) lies up to a radius below it, which shifts the profile but not its slope
+    n = t["z_d_l"].to_numpy() * D_LARGE
+    deep = (t["z_d_l"] < -0.5).to_numpy()
+    slope, u0 = np.polyfit(n[deep], t["u_m_s"].to_numpy()[deep], 1)
+    assert slope == pytest.approx(GAMMA, rel=0.02)
+    assert 0.0 <= DEPTH - u0 / GAMMA <= D_LARGE / 2
+    # every particle flows (noise 0.02 m/s > v_th = 0.014 m/s): the layer is the whole band, its
+    # bottom the 5th percentile of the heights, its top the dense column's top
+    assert t["delta_m"].to_numpy() == pytest.approx(DEPTH, rel=0.15)
+    dbar = t["c_l"] * D_LARGE + (1 - t["c_l"]) * D_SMALL
+    expect = GAMMA * dbar / np.sqrt(0.6 * 9.81 * math.cos(math.radians(ANGLE)) * (-n))
+    assert t["inertial_number"].to_numpy() == pytest.approx(expect.to_numpy(), rel=0.1)
+
+
+def test_the_table_is_fitted_by_the_calibration_unchanged(tables: dict) -> None:
+    import pandas as pd
+
+    both = pd.concat(list(tables.values()), ignore_index=True)
+    fits = fit_table(select_bins(both))
+    assert len(fits) == 1 and fits["role"].iloc[0] == "heap" and np.isfinite(fits[["C_1", "C_2"]]).all(axis=None)
+    inner = fit_table(select_bins(interior(both))).iloc[0]
+    assert abs(inner["C_1"] - C1) < 3 * inner["C_1_se"], inner
+    assert abs(inner["C_2"] - C2) < 3 * inner["C_2_se"], inner
+
+
+def test_default_start_is_the_deposit_analysis_steady_start(runs: dict[float, Path]) -> None:
+    from granmix.runs.rundir import write_metrics
+
+    d = runs[0.25]
+    write_metrics(d, {"selection": {"method": "transient excluded automatically", "t_start_s": 0.5}})
+    try:
+        t = measure_heap_run(d, normal_bins=NORMAL_BINS, block=0.25)
+    finally:
+        (d / "metrics.json").unlink()
+    assert t["t_lo"].iloc[0] == 0.5
+    # the frames after the steady start, 0.55 to 2.0 s, in blocks of 0.25 s from 0.5 s
+    assert t["n_blocks"].max() == 6
+    same = measure_heap_run(d, t_start=0.55, normal_bins=NORMAL_BINS)
+    assert (t["n_large"] + t["n_small"]).sum() == (same["n_large"] + same["n_small"]).sum()
+
+
+# --------------------------------------------------------------------------- refusals
+
+
+def test_a_directory_that_is_not_a_heap_run_is_refused(tmp_path: Path, runs: dict[float, Path]) -> None:
+    with pytest.raises(AnalysisError, match=r"not a heap run directory.*scene.json"):
+        measure_heap_run(tmp_path)
+    chute = tmp_path / "chute"
+    chute.mkdir()
+    (chute / "scene.json").write_text(json.dumps({"scene": {}, "derived": {"template": "chute.liggghts.j2"}}))
+    with pytest.raises(AnalysisError, match=r"chute.*scene_type = 'chute'; allowed: 'heap'"):
+        measure_heap_run(chute)
+
+
+def test_a_run_without_a_steady_start_is_refused_without_t_start(runs: dict[float, Path]) -> None:
+    from granmix.runs.rundir import write_metrics
+
+    d = runs[0.7]
+    write_metrics(d, {"selection": {"method": "no steady window found: all deposit used", "steady": False,
+                                    "t_start_s": 0.0}})
+    try:
+        with pytest.raises(AnalysisError, match=r"c0\.7.*no steady start.*give t_start, allowed 0\.05 s <= t_start"):
+            measure_heap_run(d)
+        assert len(measure_heap_run(d, t_start=0.5, normal_bins=NORMAL_BINS)) > 0
+    finally:
+        (d / "metrics.json").unlink()
+
+
+def test_a_time_range_of_fewer_than_three_blocks_is_refused(runs: dict[float, Path]) -> None:
+    d = runs[0.25]
+    with pytest.raises(AnalysisError, match=r"c0\.25.*t_start = 1\.95 s.*2 frame\(s\).*allowed: t_start <= 1\.9 s"):
+        measure_heap_run(d, t_start=1.95)
+    with pytest.raises(AnalysisError, match=r"2 time block\(s\) \(block = 0\.75 s\).*block <= .*0\.666667 s"):
+        measure_heap_run(d, t_start=0.0, block=0.75)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"along_bins": 0}, r"along_bins = 0: allowed an integer >= 1"),
+    ({"normal_bins": 1}, r"normal_bins = 1: allowed an integer >= 2"),
+    ({"threshold_factor": 0.0}, r"threshold_factor = 0\.0: allowed > 0"),
+    ({"block": -0.1}, r"block = -0\.1 s: allowed > 0 s"),
+    ({"t_start": 1.0, "t_end": 0.5}, r"t_end = 0\.5 s: allowed > t_start \(1\.0 s\)"),
+])
+def test_parameters_out_of_range_are_refused(runs: dict[float, Path], kwargs: dict, message: str) -> None:
+    with pytest.raises(AnalysisError, match=message):
+        measure_heap_run(runs[0.25], **kwargs)
+
+
+# --------------------------------------------------------------------------- a real heap
+
+
+@pytest.fixture(scope="module")
+def real_heap(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    import shutil
+
+    from granmix.runs.rundir import render
+    from granmix.runs.runner import run
+
+    exe = shutil.which("liggghts")
+    if exe is None:
+        pytest.fail("liggghts is not installed: run `make setup` (the tests need the real engine)")
+    out = render("tiny", tmp_path_factory.mktemp("heap_layer_real") / "run",
+                 {"run": {"duration": 1.5, "dump_interval": 0.05}})
+    run(out, ranks=1, liggghts=exe, progress=False)
+    return Path(out)
+
+
+@pytest.mark.liggghts
+def test_real_heap_is_sheared_in_its_flowing_layer_fastest_at_the_surface(real_heap: Path) -> None:
+    from granmix.measure.deposit import analyse_run
+
+    t = measure_heap_run(real_heap)
+    res = analyse_run(real_heap)
+    assert res is not None
+    assert t["t_lo"].iloc[0] == pytest.approx(res.metrics["selection"]["t_start_s"], abs=1e-6)
+    types = json.loads((real_heap / "scene.json").read_text())["derived"]["types"]
+    d = {v["species"]: v["diameter"] for v in types.values()}
+    depth = -t["z_d_l"] * d["large"]
+    layer = t[(depth < t["delta_m"]) & (t["n_blocks"] >= 3)]
+    assert len(layer) >= 3
+    assert (layer["shear_rate"] > 0).all(), layer[["x_lo_m", "z_d_l", "shear_rate"]]
+    volume = t["n_small"] * sphere_volume(d["small"]) + t["n_large"] * sphere_volume(d["large"])
+    u = (t["u_m_s"] * volume).groupby(t["z_d_l"]).sum() / volume.groupby(t["z_d_l"]).sum()
+    assert u.idxmax() == pytest.approx(-0.5), u
+    assert np.isfinite(layer["inertial_number"]).all() and (layer["inertial_number"] > 0).all()
+    # along one bin the layer depth is the analysis' delta, from the same frames
+    one = measure_heap_run(real_heap, along_bins=1)
+    assert one["delta_m"].iloc[0] == pytest.approx(res.metrics["flowing_layer"]["delta_m"], rel=1e-12)
+    fit_table(select_bins(t))
