@@ -60,6 +60,25 @@ def _measure(args: argparse.Namespace) -> int:
     return 0
 
 
+def _measure_heap(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from granmix.measure.heap_layer import measure_heap_run
+    from granmix.measure.layer import select_bins
+    from granmix.studies.calibration.runs import write_table
+
+    tables = [measure_heap_run(d, t_start=args.t_start, along_bins=args.along_bins, normal_bins=args.normal_bins)
+              for d in args.run_dirs]
+    table = pd.concat(tables, ignore_index=True)
+    write_table(table, args.output)
+    used = select_bins(table)
+    print(f"{args.output}: {len(table)} bins from {len(tables)} heap run(s), {len(used)} dense and sheared "
+          f"(local c_l {used['c_l'].min():.3g} to {used['c_l'].max():.3g}, inertial number "
+          f"{used['inertial_number'].min():.3g} to {used['inertial_number'].max():.3g})" if len(used) else
+          f"{args.output}: {len(table)} bins from {len(tables)} heap run(s), none dense and sheared")
+    return 0
+
+
 def _analyse(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     import pandas as pd
 
@@ -130,6 +149,17 @@ def register(subparsers: Any) -> None:
     q.add_argument("-o", "--output", required=True, help="CSV table of bins to write")
     q.add_argument("--costs", default=None, help="also write the per-run wall time and size to this CSV")
     q.set_defaults(func=_measure)
+
+    q = sub.add_parser("measure-heap", help="per-bin c_l, shear rate, w_l and inertial number in the steady flowing "
+                                            "layer of finished heap runs, in the table `calibrate measure` writes")
+    q.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="finished heap run directories")
+    q.add_argument("-o", "--output", required=True, help="CSV table of bins to write")
+    q.add_argument("--t-start", type=float, default=None, metavar="S",
+                   help="measure from this simulated time (s); default: each run's steady start, as `granmix analyse` finds it")
+    q.add_argument("--along-bins", type=int, default=4, help="bins along the surface over the heap length (default 4)")
+    q.add_argument("--normal-bins", type=int, default=10,
+                   help="bins normal to the surface, one large diameter each, from the surface down (default 10)")
+    q.set_defaults(func=_measure_heap)
 
     for name, helptext, func in (("fit", "fit the points and the surfaces; write the coefficient set", _fit),
                                  ("report", "write report.md, fits.csv, surface-checks.csv and fits.png", _report)):

@@ -265,3 +265,17 @@ def test_real_heap_is_sheared_in_its_flowing_layer_fastest_at_the_surface(real_h
     one = measure_heap_run(real_heap, along_bins=1)
     assert one["delta_m"].iloc[0] == pytest.approx(res.metrics["flowing_layer"]["delta_m"], rel=1e-12)
     fit_table(select_bins(t))
+
+
+def test_the_command_writes_the_calibration_table_of_several_heaps(runs: dict[float, Path], tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """`granmix calibrate measure-heap` writes what measure_heap_run gives, for every run, readable by read_table."""
+    from granmix.cli import main
+    from granmix.studies.calibration.runs import read_table
+
+    out = tmp_path / "bins.csv"
+    assert main(["calibrate", "measure-heap", *map(str, runs.values()), "--t-start", "0", "-o", str(out)]) == 0
+    table = read_table(out)
+    assert len(table) == sum(len(measure_heap_run(d, t_start=0.0)) for d in runs.values())
+    assert sorted(table["c_l0"].unique()) == sorted(runs)
+    assert "dense and sheared" in capsys.readouterr().out
