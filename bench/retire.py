@@ -11,7 +11,7 @@ operating system (``os.wait4``: LIGGGHTS, MPI and, for the retiring run, the Pyt
 decisions between its segments); its cost per simulated second against time comes from
 the thermo lines (wall-clock time per step of the engine, by segment). Printed: both
 runs' CPU seconds, particles at the end, ``xbar_l`` with its standard error, the flowing
-layer's depth and surface speed, and last the CPU ratio at the run's duration and the
+layer's depth and surface speed, the CPU time granmix's cost model expected, and last the CPU ratio at the run's duration and the
 ratio projected to 40 s from the measured curves (the plain run's cost rate grows with
 the particles it holds, extrapolated linearly in time from its last half; the retiring
 run's levels off, extrapolated by the mean of its last quarter).
@@ -37,7 +37,7 @@ import numpy as np
 _THERMO = re.compile(r"^\s*(\d+)\s+(\d+)\s+(\S+)\s+(\S+)\s*$")
 _SEGMENT = re.compile(r"^# granmix run: .* \(from step (\d+)\)")
 CSV_COLUMNS = ("R_d", "R_rho", "c_l", "mode", "duration_s", "cpu_s", "particles_end", "xbar_l", "xbar_l_se",
-               "delta_m", "surface_speed_m_s", "retired", "particle_steps", "engine_s", "cpu_source")
+               "delta_m", "surface_speed_m_s", "retired", "particle_steps", "engine_s", "cpu_source", "cpu_s_estimate")
 
 
 def granmix(*args: str) -> list[str]:
@@ -169,6 +169,13 @@ def measure(d: Path) -> dict[str, float]:
             "inserted": r["inserted_particles"]}
 
 
+def estimated_cpu_s(d: Path) -> float:
+    """What granmix's cost model (``granmix.scenes.cost.estimate_cost``) expects the run to cost, CPU s on one rank."""
+    from granmix.scenes.cost import estimate_cost
+
+    return float(estimate_cost(json.loads((d / "scene.json").read_text())["scene"], 1).core_seconds)
+
+
 def write_rows(path: Path, rows: list[dict[str, object]]) -> None:
     """Merge rows into the CSV (one row per R_d, R_rho, c_l, mode, duration)."""
     key = ("R_d", "R_rho", "c_l", "mode", "duration_s")
@@ -227,7 +234,8 @@ def main() -> None:
             curve = cost_curve(d)
             curves.append(curve)
             dt = json.loads((d / "scene.json").read_text())["derived"]["dt"]
-            rows[-1].update(particle_steps=f"{particle_steps(curve, dt):.4g}", engine_s=round(float(curve[-1, 2]), 1))
+            rows[-1].update(particle_steps=f"{particle_steps(curve, dt):.4g}", engine_s=round(float(curve[-1, 2]), 1),
+                            cpu_s_estimate=round(estimated_cpu_s(d)))
             print(f"R_rho = {R_rho:g} {mode:6s}: {cpu:8.0f} CPU s ({source}); {fig['particles_end']} particles at the end"
                   f" ({fig['retired']} retired); xbar_l = {fig['xbar_l']:.4f} +- {fig['xbar_l_se']:.4f}; "
                   f"delta = {fig['delta_m']}, surface speed = {fig['surface_speed_m_s']}")
