@@ -273,3 +273,21 @@ def test_cases_plan_prints_core_hours_as_configured_plain_and_retiring(capsys: p
     expected = sum(estimate_cost(c.scene).core_seconds for c in grid.cases.values()) / 3600.0
     assert plain == pytest.approx(expected, abs=0.06) and configured == plain
     assert 0 < retiring < plain
+
+
+def test_the_heap_calibration_grid_covers_4x4_points_at_two_feeds_and_checks_its_width() -> None:
+    """workflow/config/heap-calibration.yaml: the heap-model study's calibration runs, within its budget."""
+    from granmix.grids.plan import plan_grid
+
+    g = load_grid(CONFIGS / "heap-calibration.yaml")
+    for name, feed in (("feed-0.1", 0.1), ("feed-0.5", 0.5)):
+        s = g.series_named(name)
+        assert s.feed() == feed
+        assert sorted({c.get("species.R_d") for c in s.cases}) == [1.25, 1.5, 2, 2.5]
+        assert sorted({c.get("species.R_rho") for c in s.cases}) == [1, 2, 3, 4]
+        assert {c.get("geometry.width") for c in s.cases} == {0.2}
+    check = g.series_named("check-40cm")
+    assert {(c.get("geometry.width"), c.get("species.R_rho")) for c in check.cases} == {(0.4, 1), (0.4, 3)}
+    assert all(c.get("run.retire") == {"interval": 1, "depth": 4, "skin": 2} for c in g.cases.values())
+    _, totals = plan_grid(g, list(g.series))
+    assert totals["as configured"] < 15 < totals["plain"]  # within the study's 30 core-hours, the map besides
