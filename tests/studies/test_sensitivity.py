@@ -171,3 +171,25 @@ def test_the_confirmation_grid_is_the_anchors_in_the_40_cm_heap_one_series_per_l
             assert c.get("run.retire") == {"interval": 1, "depth": 4, "skin": 2}
     assert {c.get("feed.drop_height") for c in grid.series_named("drop-0.15").cases} == {0.15}
     assert {c.get("feed.inlet_speed") for c in grid.series_named("inlet-0").cases} == {0.0}
+
+
+def test_a_point_whose_design_is_incomplete_is_reported_without_effects(tmp_path):
+    """Half the rows of the second point have run: its effects would mix the factors, so only the
+    complete point's effects are written, and the report says what the other lacks."""
+    from granmix.studies.sensitivity.effects import incomplete_points, write_report
+
+    cfg = load_screen("workflow/config/sensitivity.yaml")
+    d = two_level_design(16, 9)
+    names = list(cfg["factors"])
+    rows = []
+    for R_rho, used in ((2.0, range(16)), (3.0, range(8))):
+        for r in used:
+            rows.append({"R_d": 1.5, "R_rho": R_rho, "row": r, "repeat": 0, RESPONSE: 0.05 + 0.01 * d[r, 0],
+                         "se": 0.001, "cpu_s": 1.0, **{f"{n}_level": int(v) for n, v in zip(names, d[r])}})
+    table = pd.DataFrame(rows)
+    assert incomplete_points(table, 16) == {(1.5, 3.0): 8}
+    paths = write_report(cfg, table, tmp_path)
+    eff = pd.read_csv(paths["effects"])
+    assert set(eff["R_rho"]) == {2.0} and len(eff) == 9
+    assert eff.set_index("factor").loc[names[0], "effect"] == pytest.approx(0.02)
+    assert "8 of 16 design rows finished" in paths["report"].read_text()

@@ -23,6 +23,16 @@ if TYPE_CHECKING:  # pragma: no cover
 RESPONSE = "w_l_over_gamma_dot_d_s"
 
 
+def incomplete_points(table: "pd.DataFrame", design_rows: int) -> dict[tuple[float, float], int]:
+    """Points whose runs do not yet cover every design row: ``(R_d, R_rho)`` -> rows covered.
+
+    An incomplete two-level design is neither balanced nor orthogonal, so its main
+    effects would mix the factors; such a point is reported without effects.
+    """
+    covered = table.groupby(["R_d", "R_rho"])["row"].nunique()
+    return {(float(k[0]), float(k[1])): int(v) for k, v in covered.items() if int(v) < design_rows}
+
+
 def main_effects(table: "pd.DataFrame", factors: list[str]) -> "pd.DataFrame":
     """One row per point and factor: ``effect`` (high - low), ``se``, ``z`` = effect / se, ``n`` runs, ``error_from``.
 
@@ -59,7 +69,7 @@ def main_effects(table: "pd.DataFrame", factors: list[str]) -> "pd.DataFrame":
             effect = float(np.mean(y[level > 0]) - np.mean(y[level < 0]))
             out.append({"R_d": float(R_d), "R_rho": float(R_rho), "factor": name, "effect": effect, "se": se,
                         "z": effect / se if se > 0 else float("nan"), "n": n, "error_from": source})
-    return pd.DataFrame(out)
+    return pd.DataFrame(out, columns=["R_d", "R_rho", "factor", "effect", "se", "z", "n", "error_from"])
 
 
 def report_markdown(cfg: Mapping[str, Any], table: "pd.DataFrame", effects: "pd.DataFrame") -> str:
@@ -75,6 +85,9 @@ def report_markdown(cfg: Mapping[str, Any], table: "pd.DataFrame", effects: "pd.
     lines += ["", "| R_d | R_rho | runs | mean response |", "| --- | --- | --- | --- |"]
     for (R_d, R_rho), part in table.groupby(["R_d", "R_rho"], sort=True):
         lines.append(f"| {R_d:g} | {R_rho:g} | {len(part)} | {part[RESPONSE].mean():.4f} |")
+    for (R_d, R_rho), rows in incomplete_points(table, int(cfg["runs"])).items():
+        lines += ["", f"Point `R_d = {R_d:g}`, `R_rho = {R_rho:g}`: {rows} of {cfg['runs']} design rows finished; "
+                  "its effects are left out until every row has run (an incomplete design is not orthogonal)."]
     lines += ["", "Main effects (high - low) with their standard errors; |z| >= 2 marks an effect resolved "
               "from zero. Main effects are aliased with two-factor interactions (resolution III).", "",
               "| R_d | R_rho | factor | effect | se | z | error from |", "| --- | --- | --- | --- | --- | --- | --- |"]
@@ -89,7 +102,9 @@ def report_markdown(cfg: Mapping[str, Any], table: "pd.DataFrame", effects: "pd.
 def write_report(cfg: Mapping[str, Any], table: "pd.DataFrame", out_dir: str | Path) -> dict[str, Path]:
     """Write ``chute.csv`` (one row per run), ``effects.csv`` and ``report.md`` into ``out_dir``."""
     out = make_dirs(Path(out_dir))
-    effects = main_effects(table, list(cfg["factors"]))
+    gaps = incomplete_points(table, int(cfg["runs"]))
+    whole = table[[(float(a), float(b)) not in gaps for a, b in zip(table["R_d"], table["R_rho"])]]
+    effects = main_effects(whole, list(cfg["factors"]))
     paths = {"table": out / "chute.csv", "effects": out / "effects.csv", "report": out / "report.md"}
     write_text_atomic(paths["table"], table.to_csv(index=False, float_format="%.6g"))
     write_text_atomic(paths["effects"], effects.to_csv(index=False, float_format="%.6g"))
