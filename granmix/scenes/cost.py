@@ -18,18 +18,19 @@ from typing import Any
 PARTICLE_STEPS_PER_CORE_S = 5.0e6
 #: Measured throughput of large heaps, (mean particles held, particle-steps per core
 #: second): the 40 cm heap filled for 16 s on one rank (docs/cost.md; 2.05e10
-#: particle-steps in 6,386 s, 32,000 particles held on average) runs slower per
+#: particle-steps in 5,476 and 5,455 CPU s, os.wait4, at R_rho = 1 and 3, 32,000 particles
+#: held on average) runs slower per
 #: particle than the small heaps, its neighbour lists and contact history no longer
 #: fitting the caches. Between the two anchors the throughput is interpolated in
 #: log(particles); beyond them it is held.
-THROUGHPUT_ANCHORS: tuple[tuple[float, float], ...] = ((2.3e3, 5.0e6), (3.2e4, 3.2e6))
+THROUGHPUT_ANCHORS: tuple[tuple[float, float], ...] = ((2.3e3, 5.0e6), (3.2e4, 3.75e6))
 
 
 def throughput(mean_particles: float) -> float:
     """Particle-steps per core second of a run holding ``mean_particles`` on average.
 
     >>> throughput(1000), round(throughput(3.2e4)), round(throughput(1e5))
-    (5000000.0, 3200000, 3200000)
+    (5000000.0, 3750000, 3750000)
     """
     (n0, r0), (n1, r1) = THROUGHPUT_ANCHORS
     if mean_particles <= n0:
@@ -83,7 +84,7 @@ def estimate_cost(scene: Mapping[str, Any], ranks: int = 1, attempt: int = 1, *,
 
     The work comes from the scene type (for the heap ``particles * steps / 2``, it fills
     linearly; for the chute ``particles * steps``) at :func:`throughput` of the mean
-    particles held (5e6 particle-steps per core second for small runs, 3.2e6 measured
+    particles held (5e6 particle-steps per core second for small runs, 3.75e6 measured
     in the 40 cm heap);
 
         runtime_min = attempt * (RUNTIME_SAFETY * core_s / (1 + 0.8 (ranks - 1)) / 60 + 5)

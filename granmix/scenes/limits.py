@@ -243,12 +243,14 @@ def check_retire(scene: Mapping[str, Any], *, source: str) -> None:
     if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
         raise ConfigError(
             f"{source}: run.retire.interval = {block['interval']!r} s must be a whole multiple of run.dump_interval = "
-            f"{run['dump_interval']!r} s: a retirement reads the dump written at its step"
+            f"{run['dump_interval']!r} s: a retirement reads the dump written at its step "
+            "(run.retire.interval: null turns retirement off)"
         )
     if interval >= float(run["duration"]):
         raise ConfigError(
             f"{source}: run.retire.interval = {block['interval']!r} s is not shorter than run.duration = "
-            f"{run['duration']!r} s, so nothing would be retired; shorten it or leave run.retire out"
+            f"{run['duration']!r} s, so nothing would be retired; shorten it, or set run.retire.interval: null "
+            "(or leave run.retire out) to turn retirement off"
         )
     depth, skin = block["depth"], block["skin"]
     if skin > depth:

@@ -198,10 +198,14 @@ def test_cost_follows_the_formula() -> None:
     assert c1.core_seconds == pytest.approx(0.5 * c1.particles * c1.steps / 5e6)
     c4 = estimate_cost(tiny, ranks=4)
     assert c4.mem_mb > c1.mem_mb
-    paper = estimate_cost(load_scene("paper"), ranks=8)
+    plain = load_scene("paper", {"run": {"retire": {"interval": None}}})
+    paper = estimate_cost(plain, ranks=8)
     assert 1e5 < paper.particles < 3e5 and paper.steps == 1_600_000
-    assert estimate_cost(load_scene("paper"), ranks=8, attempt=2).runtime_min > paper.runtime_min
-    assert estimate_cost(load_scene("paper"), ranks=1).runtime_min > paper.runtime_min
+    assert estimate_cost(plain, ranks=8, attempt=2).runtime_min > paper.runtime_min
+    assert estimate_cost(plain, ranks=1).runtime_min > paper.runtime_min
+    # the preset retires its buried deposit: it holds a fraction of the particles and costs less
+    retiring = estimate_cost(load_scene("paper"), ranks=8)
+    assert retiring.particles < 0.3 * paper.particles and retiring.core_seconds < 0.5 * paper.core_seconds
 
 
 # ----------------------------------------------------------------------------- summary
@@ -271,8 +275,9 @@ def test_cases_plan_prints_core_hours_as_configured_plain_and_retiring(capsys: p
     configured, plain, retiring = map(float, total.groups())
     grid = load_grid(CONFIGS / "paper.yaml")
     expected = sum(estimate_cost(c.scene).core_seconds for c in grid.cases.values()) / 3600.0
-    assert plain == pytest.approx(expected, abs=0.06) and configured == plain
-    assert 0 < retiring < plain
+    assert configured == pytest.approx(expected, abs=0.06)
+    # the paper preset retires every 1 s at 4 large diameters: as configured is what --retire 1 4 prices
+    assert configured == pytest.approx(retiring, abs=0.06) and 0 < retiring < plain
 
 
 def test_the_heap_calibration_grid_covers_4x4_points_at_two_feeds_and_checks_its_width() -> None:

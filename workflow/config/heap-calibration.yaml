@@ -8,7 +8,7 @@
 # the 40 cm heap's within their errors at the same point (series `check-40cm`, the two
 # anchors of docs/cost.md at full width).
 #
-#   granmix cases workflow/config/heap-calibration.yaml --plan     # 9.1 core-h for the grid
+#   granmix cases workflow/config/heap-calibration.yaml --plan     # 10 core-h with the 40 cm check
 #   snakemake --configfile workflow/config/heap-calibration.yaml --cores 2
 #   granmix calibrate measure-heap results/heap-calibration/cases/* -o heap-calibration.bins.csv
 grid: heap-calibration

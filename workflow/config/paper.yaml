@@ -28,14 +28,19 @@
 # A set calibrated over the whole plane should replace the guide: `granmix design --c-l 0.1
 # --R-d 2.5 --coefficients FILE` gives the R_rho on its band at each size ratio.
 #
-# Cost: a case is about 1.6e5 particles and 1.6e6 steps (granmix.scenes.cost.estimate_cost),
-# some 7 core-hours; on 8 ranks the simulation rule asks for a bit over 2 hours.
+# Cost (`granmix cases workflow/config/paper.yaml --plan --retire 1 4 --stop`, docs/cost.md): a
+# plain case is about 1.6e5 particles and 1.6e6 steps, 445 core-hours for the grid; the paper
+# scene retires its buried deposit (148 core-hours at most), and every case stops itself once
+# its class is decided, which the model's offsets price at about 46 core-hours (cases near
+# the band run longer: a single 40 cm run cannot claim `mixed`, docs/cost.md).
 grid: paper
 description: The source study's offset maps, 30 cases at c_l = 0.1 and 32 at c_l = 0.6, in the 40 cm heap.
 scene: paper
 ranks: 8
 mpi: mpiexec
 coefficients: granmix-chute-v2
+overrides:
+  run: {stop_when: {check_interval: 2, z: 2, se_floor: 0.01, confirm: 2}}
 series:
   - name: feed-0.1
     overrides: {feed: {c_l: 0.1}}
