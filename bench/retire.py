@@ -9,7 +9,8 @@ heap by default, ``R_d = 1.5``, feed ``c_l = 0.1``, same seed) run at the same t
 core each, so both see the same machine. Each run's CPU time is measured from the
 operating system (``os.wait4``: LIGGGHTS, MPI and, for the retiring run, the Python
 decisions between its segments); its cost per simulated second against time comes from
-the thermo lines (wall-clock time per step of the engine, by segment). Printed: both
+the thermo lines (wall-clock time per step of the engine, by segment) and is drawn, with
+the particles held, in ``--figure``. Printed: both
 runs' CPU seconds, particles at the end, ``xbar_l`` with its standard error, the flowing
 layer's depth and surface speed, the CPU time granmix's cost model expected, and last the CPU ratio at the run's duration and the
 ratio projected to 40 s from the measured curves (the plain run's cost rate grows with
@@ -209,6 +210,8 @@ def main() -> None:
     ap.add_argument("--workdir", type=Path, default=Path("runs/cost"))
     ap.add_argument("--csv", type=Path, default=Path("docs/cost/retire.csv"))
     ap.add_argument("--curves", type=Path, default=Path("docs/cost/curves.csv"))
+    ap.add_argument("--figure", type=Path, default=Path("docs/cost/cost-vs-time.png"),
+                    help="the figure of cost and particles held against simulated time, from --curves")
     ap.add_argument("--project", type=float, default=40.0, help="duration to project the ratio to, s")
     ap.add_argument("--modes", nargs="+", choices=("plain", "retire"), default=["plain", "retire"],
                     help="which runs of each pair this process starts (split a study over cores: "
@@ -250,10 +253,44 @@ def main() -> None:
         ratios.append((R_rho, at_end, proj, work, proj_work))
         z = abs(rows[0]["xbar_l"] - rows[1]["xbar_l"]) / np.hypot(rows[0]["xbar_l_se"], rows[1]["xbar_l_se"])  # type: ignore[operator]
         print(f"R_rho = {R_rho:g}: xbar_l plain - retire = {z:.2f} combined standard errors")
+    if args.curves.exists():
+        write_figure(args.curves, args.figure)
     for R_rho, at_end, proj, work, proj_work in ratios:
         print(f"ratio plain / retire at R_rho = {R_rho:g}: {at_end:.2f}x CPU and {work:.2f}x particle-steps at "
               f"{args.duration:g} s; projected to {args.project:g} s: {proj:.2f}x engine time, "
               f"{proj_work:.2f}x particle-steps")
+
+
+def write_figure(curves_csv: Path, out: Path) -> None:
+    """``out`` (PNG): engine time per simulated second and particles held against simulated time, every run."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from granmix.figures.style import colour, figure_style, legend_below, new_figure
+
+    with curves_csv.open() as fh:
+        rows = list(csv.DictReader(fh))
+    fig, (a, b) = new_figure(1, 2, figsize=(10.0, 4.4))
+    with figure_style():
+        keys = sorted({(float(r["R_rho"]), r["mode"]) for r in rows})
+        for k, (R_rho, mode) in enumerate(keys):
+            part = [r for r in rows if float(r["R_rho"]) == R_rho and r["mode"] == mode]
+            t = np.array([float(r["t_s"]) for r in part])
+            cost = np.array([float(r["engine_s"]) for r in part])
+            held = np.array([float(r["particles"]) for r in part])
+            mid, rate = 0.5 * (t[1:] + t[:-1]), np.diff(cost) / np.maximum(np.diff(t), 1e-12)
+            style = {"color": colour(k // 2), "linestyle": "-" if mode == "plain" else "--",
+                     "label": f"$R_\\rho$ = {R_rho:g}, {mode}"}
+            a.plot(mid, rate, **style)
+            b.plot(t, held, **style)
+        a.set_xlabel("simulated time $t$ (s)")
+        a.set_ylabel("engine time per simulated second (s/s)")
+        b.set_xlabel("simulated time $t$ (s)")
+        b.set_ylabel("particles in the simulation")
+        a.set_ylim(bottom=0)
+        b.set_ylim(bottom=0)
+        legend_below(a)
+        fig.savefig(out)
 
 
 def _write_curves(path: Path, R_rho: float, R_d: float, c_l: float, curves: list[np.ndarray]) -> None:
