@@ -112,7 +112,7 @@ def test_the_conventions_study_refuses_what_is_not_a_heap_run(tmp_path):
     from granmix.runs.rundir import render
     from granmix.studies.sensitivity.conventions import measure_conventions
 
-    with pytest.raises(AnalysisError, match="no scene.json"):
+    with pytest.raises(AnalysisError, match="no such file.*measured on finished heap run directories"):
         measure_conventions([tmp_path])
     case = cases(load_screen("workflow/config/sensitivity.yaml"))[0]
     chute = render(case.scene, tmp_path / "chute", scene_type="chute")
@@ -150,7 +150,7 @@ def test_the_heap_table_refuses_runs_it_cannot_tabulate(tmp_path):
     with pytest.raises(AnalysisError, match="no analysed heap run"):
         heap_table([])
     bare = render("tiny", tmp_path / "bare", {"run": {"duration": 2}})
-    with pytest.raises(ConfigError, match="no run.json; run and analyse it first"):
+    with pytest.raises(ConfigError, match="no such file; the run has not finished"):
         heap_table([("x", bare)])
     case = cases(load_screen("workflow/config/sensitivity.yaml"))[0]
     chute = render(case.scene, tmp_path / "chute", scene_type="chute")

@@ -21,14 +21,13 @@ uncertainty, and the table gives each variant's own jackknife error beside its d
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from granmix.core.errors import AnalysisError
+from granmix.core.errors import AnalysisError, ConfigError
 from granmix.core.io import write_text_atomic
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -42,7 +41,7 @@ COLUMNS: tuple[str, ...] = (
 
 
 def conventions(scene: dict[str, Any]) -> list[tuple[str, dict[str, float]]]:
-    """The conventions measured on a heap run of ``scene`` (the ``scene`` block of scene.json).
+    """The conventions measured on a heap run of ``scene`` (the ``scene`` block of the run's scene record).
 
     Parameters
     ----------
@@ -103,15 +102,16 @@ def measure_conventions(run_dirs: Sequence[str | os.PathLike[str]]) -> "pd.DataF
     import pandas as pd
 
     from granmix.measure.deposit import analyse_variants
+    from granmix.runs.rundir import read_scene_doc
 
     rows: list[dict[str, Any]] = []
     for d in (Path(p) for p in run_dirs):
-        path = d / "scene.json"
-        if not path.exists():
-            raise AnalysisError(f"{d}: no scene.json; the conventions are measured on finished heap run directories")
-        doc = json.loads(path.read_text())
+        try:
+            doc = read_scene_doc(d)
+        except ConfigError as err:
+            raise AnalysisError(f"{err}; the conventions are measured on finished heap run directories") from None
         if doc.get("scene_type") != "heap":
-            raise AnalysisError(f"{path}: scene_type is {doc.get('scene_type')!r}; allowed: 'heap'")
+            raise AnalysisError(f"{d}: scene_type is {doc.get('scene_type')!r}; allowed: 'heap'")
         named = conventions(doc["scene"])
         results = analyse_variants(d, [v for _, v in named])
         if results is None:  # pragma: no cover - only on MPI ranks other than 0

@@ -34,16 +34,17 @@ _NOT_FACTORS = ("name", "species.R_d", "species.R_rho", "feed.c_l", "run.duratio
 def grid_runs(config: str | os.PathLike[str], results: str | os.PathLike[str] = "results") -> list[tuple[str, Path]]:
     """``(series name, case directory)`` of every analysed case of a grid, in grid order.
 
-    Cases not yet analysed (no ``metrics.json``) are named on standard error and left out.
+    Cases not yet analysed (no metrics record) are named on standard error and left out.
     """
     from granmix.grids.cases import load_grid
+    from granmix.runs.rundir import read_metrics
 
     grid = load_grid(Path(config))
     out = []
     for s in grid.series:
         for c in s.cases:
             d = grid.case_dir(c.id, Path(results))
-            if not (d / "metrics.json").exists():
+            if not read_metrics(d, missing_ok=True):
                 print(f"heap table: {s.name} case {c.id} ({c.label()}) is not analysed yet; left out", file=sys.stderr)
                 continue
             out.append((s.name, d))
@@ -64,8 +65,7 @@ def heap_table(runs: Sequence[tuple[str, str | os.PathLike[str]]]) -> "pd.DataFr
     Parameters
     ----------
     runs : sequence of (label, path)
-        Finished and analysed heap run directories (``scene.json``, ``run.json``,
-        ``metrics.json``).
+        Finished and analysed heap run directories (scene, run and metrics records).
 
     Returns
     -------
@@ -89,10 +89,7 @@ def heap_table(runs: Sequence[tuple[str, str | os.PathLike[str]]]) -> "pd.DataFr
         d = Path(path)
         doc = read_scene_doc(d)
         if doc["scene_type"] != "heap":
-            raise ConfigError(f"{d / 'scene.json'}: scene_type is {doc['scene_type']!r}; allowed: 'heap'")
-        for name in ("run.json", "metrics.json"):
-            if not (d / name).exists():
-                raise ConfigError(f"{d}: no {name}; run and analyse it first (granmix run, granmix analyse)")
+            raise ConfigError(f"{d}: scene_type is {doc['scene_type']!r}; allowed: 'heap'")
         records.append((label, d, doc["scene"], read_run_record(d), read_metrics(d)))
     factors = [f for f in varied_fields([r[2] for r in records]) if f not in _NOT_FACTORS]
     rows = []
