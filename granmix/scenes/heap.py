@@ -159,7 +159,7 @@ def work(scene: Mapping[str, Any]) -> Work:
     >>> w = work(load_scene("demo"))
     >>> 5000 < w.particles < 12000, w.steps
     (True, 100000)
-    >>> paper = load_scene("paper", {"run": {"duration": 16}})
+    >>> paper = load_scene("paper", {"run": {"duration": 16, "retire": {"interval": None}}})
     >>> kept = load_scene("paper", {"run": {"duration": 16, "retire": {"interval": 1, "depth": 4}}})
     >>> round(work(paper).particle_steps / work(kept).particle_steps, 2)
     1.66

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from granmix.core.errors import AnalysisError, ConfigError
-from granmix.core.io import write_text_atomic
+from granmix.core.io import make_dirs, write_text_atomic
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -136,8 +136,7 @@ def write_conventions(table: "pd.DataFrame", out_dir: str | os.PathLike[str]) ->
     dict
         ``csv`` and ``markdown``: the paths written.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_dirs(Path(out_dir))
     paths = {"csv": out / "conventions.csv", "markdown": out / "conventions.md"}
     write_text_atomic(paths["csv"], table.to_csv(index=False, float_format="%.6g"))
     lines = ["# The analysis' conventions on the same dumps", "",
