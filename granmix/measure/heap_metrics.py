@@ -352,10 +352,7 @@ def finish(run_dir: Path, scene: SceneInfo, plan: FramePlan, tracks: Tracks, req
     kinematics : Kinematics or None
         When the plan measured kinematics.
     """
-    if request.x_start < 0.0 or not 0.0 < request.steady_tol <= 0.5:
-        raise AnalysisError(f"x_start must be >= 0 m (got {request.x_start}) and steady_tol in (0, 0.5] "
-                            f"(got {request.steady_tol})")
-    full_plan = plan
+    full_plan = plan  # the conventions were checked before the frames were read (deposit._check_variant)
     dep, plan, L, real_edges = _past(_deposit(tracks, full_plan), full_plan, scene.heap_length, request.x_start)
     windows, series = _windows(dep, tracks.times, request.blocks, plan, L, request.steady_tol)
     chosen, selection = _select(tracks.times, windows, series, request)
