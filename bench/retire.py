@@ -55,6 +55,8 @@ def render(out: Path, R_rho: float, args: argparse.Namespace, retire: bool) -> N
     if retire:
         sets += [f"run.retire.interval={args.interval:g}", f"run.retire.depth={args.depth:g}",
                  f"run.retire.skin={args.skin:g}"]
+    else:  # the paper preset retires by default: the plain side must turn it off
+        sets += ["run.retire.interval=null"]
     cmd = granmix("render", args.scene, "-o", str(out))
     for s in sets:
         cmd += ["--set", s]

@@ -40,7 +40,7 @@ def _report(args: argparse.Namespace) -> int:
     from granmix.studies.sensitivity.runs import collect
 
     cfg = load_screen(args.config)
-    paths = write_report(cfg, collect(cfg, args.workdir), args.output)
+    paths = write_report(cfg, collect(cfg, args.workdir, args.previous), args.output)
     print(paths["report"])
     return 0
 
@@ -58,7 +58,7 @@ def _heap40(args: argparse.Namespace) -> int:
 
     from granmix.core.errors import ConfigError
     from granmix.core.io import make_dirs, write_text_atomic
-    from granmix.studies.sensitivity.heap import grid_runs, heap_table
+    from granmix.studies.sensitivity.heap import grid_runs, heap_table, keep_previous
 
     runs: list[tuple[str, Any]] = grid_runs(args.config, args.results) if args.config else []
     for spec in args.run:
@@ -66,7 +66,10 @@ def _heap40(args: argparse.Namespace) -> int:
         if not sep or not label or not path:
             raise ConfigError(f"--run {spec!r}: expected LABEL=RUN_DIR, e.g. --run plain=runs/cost/plain-...")
         runs.append((label, path))
-    table = heap_table(runs)
+    # with an earlier table, no run measured now is fine (the table is kept as it was)
+    measured = heap_table(runs) if runs or not args.previous else None
+    table = keep_previous(measured, args.previous) if args.previous else measured
+    assert table is not None
     out = Path(args.output)
     make_dirs(out.parent)
     write_text_atomic(out, table.to_csv(index=False, float_format="%.6g"))
@@ -97,6 +100,8 @@ def register(subparsers: Any) -> None:
     q.add_argument("config", help="screen YAML")
     add_workdir_option(q, required=True, help_text="the directory given to `sensitivity run`")
     q.add_argument("-o", "--output", required=True, help="report directory")
+    q.add_argument("--previous", metavar="CHUTE_CSV", help="an earlier report's chute.csv: cases not finished in "
+                   "the work directory take their rows from it (checked against the design)")
     q.set_defaults(func=_report)
 
     q = sub.add_parser("conventions", help="measure finished heap runs under the analysis' conventions varied "
@@ -111,5 +116,7 @@ def register(subparsers: Any) -> None:
     q.add_argument("--results", default="results", help="the results root the workflow wrote (default results)")
     q.add_argument("--run", action="append", default=[], metavar="LABEL=RUN_DIR",
                    help="also tabulate this analysed heap run directory under LABEL (repeatable)")
+    q.add_argument("--previous", metavar="HEAP40_CSV", help="an earlier heap40.csv: its rows for runs not measured "
+                   "now are kept (e.g. the committed table of a past session; may be the output itself)")
     q.add_argument("-o", "--output", required=True, help="the CSV to write")
     q.set_defaults(func=_heap40)

@@ -15,10 +15,14 @@ def _validate(args: argparse.Namespace) -> int:
     from granmix.model.coefficients import SHIPPED_DIR
 
     sets = args.coefficients or sorted(q.stem for q in SHIPPED_DIR.glob("*.yaml"))
-    table = validate_runs(args.run_dirs, sets)
+    if not args.run_dirs and not args.previous:
+        from granmix.core.errors import ConfigError
+
+        raise ConfigError("validate: nothing to predict; give analysed heap run directories and/or --previous CASES_CSV")
+    table = validate_runs(args.run_dirs, sets, args.previous, args.profile or ["linear"])
     paths = write_validation(table, args.output)
     for _, r in rms_by_set(table).iterrows():
-        print(f"{r['coefficients']}: RMS(model - DEM) xbar_l = {r['rms']:.4f} over {r['cases']} case(s), "
+        print(f"{r['model']}: RMS(model - DEM) xbar_l = {r['rms']:.4f} over {r['cases']} case(s), "
               f"mean difference {r['mean_difference']:+.4f}")
     print(paths["cases"])
     return 0
@@ -31,11 +35,18 @@ def register(subparsers: Any) -> None:
         description="Predict each analysed heap run's deposit with the continuum model, using the flowing-layer "
                     "depth its analysis measured, for each coefficient set; write OUT/cases.csv, OUT/rms.csv and "
                     "OUT/validation.png (docs/validation.md).")
-    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="analysed heap run directories (others are named and left out)")
+    p.add_argument("run_dirs", nargs="*", metavar="RUN_DIR", help="analysed heap run directories (others are named and left out)")
+    p.add_argument("--previous", metavar="CASES_CSV", help="an earlier cases.csv: its cases are predicted again beside "
+                   "the run directories' (a run directory of the same case wins); may be the output's own")
     from granmix.model.coefficients import SHIPPED_DIR
 
     shipped = ", ".join(sorted(q.stem for q in SHIPPED_DIR.glob("*.yaml")))
     p.add_argument("--coefficients", action="append", metavar="NAME|FILE",
                    help=f"a coefficient set, shipped ({shipped}) or a file; repeatable (default: every shipped set)")
+    from granmix.studies.validation import PROFILES
+
+    p.add_argument("--profile", action="append", choices=PROFILES,
+                   help="speed profile across the layer the model assumes; repeatable (default linear; exponential "
+                        "takes its e-folding length from each run's surface speed and threshold)")
     p.add_argument("-o", "--output", required=True, help="output directory, e.g. docs/validation")
     p.set_defaults(func=_validate)

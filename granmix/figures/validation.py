@@ -10,10 +10,11 @@ from granmix.figures.style import GREY, colour, legend_below, marker, new_figure
 
 @styled
 def validation_scatter(table: Any, ax: Any = None, title: str | None = None) -> Any:
-    """Predicted ``xbar_l - 0.5`` against the DEM's, one marker per coefficient set.
+    """Predicted ``xbar_l - 0.5`` against the DEM's, one marker per model (coefficient set and profile).
 
     ``table`` has the columns of :func:`granmix.studies.validation.validate_runs`
-    (``coefficients``, ``xbar_l_dem``, ``xbar_l_dem_se``, ``xbar_l_model``). The DEM
+    (``model``, ``xbar_l_dem``, ``xbar_l_dem_se``, ``xbar_l_model``; one marker per
+    ``model``, a coefficient set with a speed profile). The DEM
     points carry 2-se bars; the 1:1 line and the mixed band (grey) frame them; each
     set's RMS difference is in its legend entry.
     """
@@ -28,7 +29,7 @@ def validation_scatter(table: Any, ax: Any = None, title: str | None = None) -> 
     ax.axhspan(-MIXED_BAND, MIXED_BAND, color=GREY, alpha=0.12, lw=0)
     ax.axvspan(-MIXED_BAND, MIXED_BAND, color=GREY, alpha=0.12, lw=0, label=rf"mixed band $\pm{MIXED_BAND:g}$")
     ax.plot([-lim, lim], [-lim, lim], color=GREY, lw=1.0, ls="--", label="1:1")
-    for k, (name, part) in enumerate(table.groupby("coefficients", sort=True)):
+    for k, (name, part) in enumerate(table.groupby("model", sort=True)):
         d = part["xbar_l_dem"].to_numpy(dtype=float) - 0.5
         m = part["xbar_l_model"].to_numpy(dtype=float) - 0.5
         se = part["xbar_l_dem_se"].to_numpy(dtype=float)

@@ -72,6 +72,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from granmix.core.errors import ModelError
+from granmix.model.profiles import SpeedProfile, linear
 
 if TYPE_CHECKING:  # pragma: no cover
     from granmix.model.coefficients import CoefficientSet
@@ -276,19 +277,25 @@ class _Layer:
         The segregation flux of the batch.
     nz : int
         Number of finite volumes ``N`` across the layer.
+    profile : SpeedProfile
+        The speed shape ``g`` (:mod:`granmix.model.profiles`); ``lam`` and ``dn`` are
+        scaled at each interior face by its shear ``g'`` (1 for the linear shape).
     """
 
-    def __init__(self, lam: np.ndarray, dn: np.ndarray, kk: np.ndarray, seg: _Segregation, nz: int) -> None:
-        self.lam, self.dn, self.kk, self.seg = lam, dn, kk, seg
+    def __init__(self, lam: np.ndarray, dn: np.ndarray, kk: np.ndarray, seg: _Segregation, nz: int,
+                 profile: SpeedProfile) -> None:
+        self.kk, self.seg = kk, seg
         self.B = lam.shape[0]
         self.N = N = int(nz)
         self.h = 1.0 / N
         Zf = -1.0 + self.h * np.arange(N + 1)
-        Wf = Zf + 0.5 * Zf * Zf
+        Wf = profile.W(Zf)
         Wf[0], Wf[-1] = -0.5, 0.0
         self.Wf = Wf
-        self.m = np.diff(Wf)  # exact integral of (1 + Z) over each cell: the discrete flow is divergence free
+        self.m = np.diff(Wf)  # exact integral of g over each cell: the discrete flow is divergence free
         self.Wint = Wf[1:-1]  # W at the interior faces 1..N-1 (all < 0)
+        shear = profile.shear(Zf[1:-1])
+        self.lam, self.dn = lam * shear, dn * shear  # (B, N-1): the face values
 
     def rate(self, cn: np.ndarray, Xs: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Net outward normal flux ``r_j`` of every cell (``d/dX[(1-X) m c] = -r``) and its
@@ -301,7 +308,7 @@ class _Layer:
         dSc = self.seg.dS(cn)
         phi = _kirchhoff(cn, kk)
         G = (1.0 + kk * cn) ** 2
-        # central flux: normal advection + segregation - diffusion (Kirchhoff potential)
+        # central flux: normal advection + segregation - diffusion (Kirchhoff potential), at each face's shear
         F = 0.5 * Wint * (lo_c + up_c) + s_ * (0.5 * lam * (Sc[:, :-1] + Sc[:, 1:]) - dn * (phi[:, 1:] - phi[:, :-1]) / h)
         visc = _Viscosity(self, s_, lo_c, up_c)
         if visc.any:
@@ -501,6 +508,7 @@ def solve_dimensionless(
     nx: int = DEFAULT_NX,
     nz: int = DEFAULT_NZ,
     second_order: bool = True,
+    profile: SpeedProfile | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
     """March the scaled heap equations for a batch of points.
 
@@ -520,6 +528,8 @@ def solve_dimensionless(
         Steps in ``X`` and finite volumes in ``Z``.
     second_order : bool
         Use TR-BDF2 steps (default); ``False`` marches with implicit Euler only.
+    profile : SpeedProfile, optional
+        Speed shape across the layer (:mod:`granmix.model.profiles`); default linear.
 
     Returns
     -------
@@ -538,7 +548,7 @@ def solve_dimensionless(
     if lam.ndim != 1:
         raise ModelError(f"solve_dimensionless: inputs must be scalars or 1-D arrays; got shape {lam.shape}")
     layer = _Layer(lam[:, None], dn[:, None], (rd - 1.0)[:, None], _Segregation(C1[:, None].copy(), C2[:, None].copy()),
-                   int(nz))
+                   int(nz), profile or linear())
     march = _March(layer, second_order)
     X = x_grid(int(nx))
     c = np.repeat(cf[:, None], layer.N, axis=1).astype(float)
@@ -616,6 +626,7 @@ def solve_heap(
     nx: int = DEFAULT_NX,
     nz: int = DEFAULT_NZ,
     warn: bool = True,
+    profile: SpeedProfile | None = None,
 ) -> HeapSolution:
     """Predict the deposit of a bounded heap for a batch of mixtures.
 
@@ -644,6 +655,9 @@ def solve_heap(
         defaults give ``xbar_l`` to better than 1e-3 on the brief's scene (docs/continuum.md).
     warn : bool, optional
         Emit :class:`~granmix.core.errors.ValidityRangeWarning` outside the coefficients' validity range.
+    profile : SpeedProfile, optional
+        Speed shape across the layer (:mod:`granmix.model.profiles`): linear (default,
+        physics brief §6) or exponential with an e-folding length over ``delta``.
 
     Returns
     -------
@@ -679,13 +693,14 @@ def solve_heap(
     C1, C2 = coefficients.evaluate(Rd, Rr, c_l=cf, warn=warn)
     lam = L * d_s / dl**2
     dn = A * L * d_s**2 / dl**3
-    return _finish(lam, dn, Rd, C1, C2, cf, L, int(nx), int(nz))
+    return _finish(lam, dn, Rd, C1, C2, cf, L, int(nx), int(nz), profile)
 
 
 def _finish(
-    lam: np.ndarray, dn: np.ndarray, Rd: np.ndarray, C1: np.ndarray, C2: np.ndarray, cf: np.ndarray, L: float, nx: int, nz: int
+    lam: np.ndarray, dn: np.ndarray, Rd: np.ndarray, C1: np.ndarray, C2: np.ndarray, cf: np.ndarray, L: float, nx: int, nz: int,
+    profile: SpeedProfile | None = None,
 ) -> HeapSolution:
-    X, c_dep, c_min, c_max, its = solve_dimensionless(lam, dn, Rd, C1, C2, cf, nx=nx, nz=nz)
+    X, c_dep, c_min, c_max, its = solve_dimensionless(lam, dn, Rd, C1, C2, cf, nx=nx, nz=nz, profile=profile)
     lam, dn, cf = np.broadcast_arrays(np.atleast_1d(lam), np.atleast_1d(dn), np.atleast_1d(cf))
     if np.any(c_min < -BOUND_TOLERANCE) or np.any(c_max > 1.0 + BOUND_TOLERANCE):
         k = int(np.argmax(np.maximum(-c_min, c_max - 1.0)))

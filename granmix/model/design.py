@@ -387,10 +387,10 @@ def robustness_band(
         raise ModelError("design: the robustness band needs c_l > 0 (xbar_l is undefined without large particles)")
     if not (np.isfinite(band) and band > 0.0):
         raise ModelError(f"design: band must be > 0; got {band!r}")
-    grid = {"nx": nx or continuum.DEFAULT_NX, "nz": nz or continuum.DEFAULT_NZ}
+    nx_, nz_ = nx or continuum.DEFAULT_NX, nz or continuum.DEFAULT_NZ
 
     def offsets(cs: np.ndarray) -> np.ndarray:
-        sol = continuum.solve_heap(R_d, R_rho, cs, coefficients, L=L, delta=delta, d_s=d_s, warn=False, **grid)
+        sol = continuum.solve_heap(R_d, R_rho, cs, coefficients, L=L, delta=delta, d_s=d_s, warn=False, nx=nx_, nz=nz_)
         return sol.offset
 
     cs = np.unique(np.concatenate([np.linspace(0.0025, 1.0, n_scan), [c]]))

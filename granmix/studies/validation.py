@@ -7,6 +7,16 @@ flowing-layer depth the analysis measured in that run (``flowing_layer.delta_m``
 model's 5 ``d_l`` only where a run has none), and tabulates predicted against measured
 ``xbar_l``. :func:`rms_by_set` summarises the table; :func:`write_validation` writes
 ``cases.csv``, ``rms.csv`` and the scatter figure.
+
+Run directories do not outlive the machine that ran them; the committed ``cases.csv``
+does. :func:`previous_cases` reads the DEM side of its rows back (every row holds what a
+prediction needs: ``d_s_m``, ``q_m2_s``, ``width_m``, the depth and where it came from),
+so a later session predicts every earlier case again, for every set, next to its own runs.
+
+Each case is predicted with the linear speed profile of physics brief §6 and, on
+request, with an exponential one (:mod:`granmix.model.profiles`) whose e-folding length
+follows from the run's own surface speed and the speed threshold its depth was measured
+at (``l = 1 / ln(u_s / v_th)``); ``model`` names the pair (set, profile) a row belongs to.
 """
 
 from __future__ import annotations
@@ -16,16 +26,27 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from granmix.core.errors import AnalysisError
+from granmix.core.errors import AnalysisError, ConfigError
 from granmix.core.io import make_dirs, write_text_atomic
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
+    from granmix.model.profiles import SpeedProfile
+
 #: Columns of the validation table, one row per heap case and coefficient set.
 COLUMNS: tuple[str, ...] = ("case", "scene", "R_d", "R_rho", "c_l", "width_m", "duration_s", "xbar_l_dem",
                             "xbar_l_dem_se", "dem_class", "xbar_l_model", "coefficients", "delta_m", "delta_source",
+                            "d_s_m", "q_m2_s", "surface_speed_m_s", "threshold_m_s", "profile", "decay", "model",
                             "run_dir")
+
+#: Speed profiles :func:`validate_runs` can predict with.
+PROFILES: tuple[str, ...] = ("linear", "exponential")
+
+#: Columns :func:`previous_cases` needs of an earlier table (the DEM side of a case).
+_DEM_COLUMNS: tuple[str, ...] = ("case", "scene", "R_d", "R_rho", "c_l", "width_m", "duration_s", "xbar_l_dem",
+                                 "xbar_l_dem_se", "dem_class", "delta_m", "delta_source", "d_s_m", "q_m2_s", "surface_speed_m_s",
+                                 "threshold_m_s", "run_dir")
 
 
 def _dem_case(rundir: Path) -> dict[str, Any] | None:
@@ -50,17 +71,57 @@ def _dem_case(rundir: Path) -> dict[str, Any] | None:
     return {"case": case_id(scene), "scene": scene.get("name", ""), "R_d": float(sp["R_d"]), "R_rho": float(sp["R_rho"]),
             "c_l": float(feed["c_l"]), "width_m": float(geo["width"]), "duration_s": float(m.get("simulated_time_s", run["duration"])),
             "xbar_l_dem": float(m["xbar_l"]), "xbar_l_dem_se": float(m.get("xbar_l_se") or float("nan")),
-            "dem_class": m.get("class", ""), "d_s": float(sp["d_s"]), "q": float(feed["q"]),
-            "delta_measured": layer.get("delta_m"), "run_dir": str(rundir)}
+            "dem_class": m.get("class", ""), "d_s_m": float(sp["d_s"]), "q_m2_s": float(feed["q"]),
+            "delta_measured": layer.get("delta_m"), "surface_speed_m_s": layer.get("surface_speed_m_s", float("nan")),
+            "threshold_m_s": layer.get("threshold_m_s", float("nan")), "run_dir": str(rundir)}
 
 
-def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str]) -> "pd.DataFrame":
-    """One row per analysed heap run and coefficient set (columns :data:`COLUMNS`).
+def previous_cases(path: str | Path) -> list[dict[str, Any]]:
+    """The DEM side of every case of an earlier ``cases.csv``, one per case id, in table order.
+
+    A depth the earlier table took from a measurement stays measured; a fallback depth
+    is recomputed as such. Every column of a DEM case must be there.
+
+    Raises
+    ------
+    ConfigError
+        When the table cannot be read, lacks a column, or gives one case two DEM results.
+    """
+    import pandas as pd
+
+    try:
+        table = pd.read_csv(path, dtype={"case": str})
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise ConfigError(f"{path}: cannot read the earlier validation table ({exc})") from None
+    missing = [c for c in _DEM_COLUMNS if c not in table.columns]
+    if missing:
+        raise ConfigError(f"{path}: column(s) {missing} missing; allowed: a cases.csv `granmix validate` wrote")
+    out: dict[str, dict[str, Any]] = {}
+    for rec in table.to_dict("records"):
+        c = {k: rec[k] for k in _DEM_COLUMNS}
+        c["dem_class"] = "" if pd.isna(c["dem_class"]) else c["dem_class"]
+        c["delta_measured"] = float(rec["delta_m"]) if rec["delta_source"] == "measured" else None
+        old = out.get(c["case"])
+        if old is not None and (old["xbar_l_dem"], old["delta_measured"]) != (c["xbar_l_dem"], c["delta_measured"]):
+            raise ConfigError(f"{path}: case {c['case']}: xbar_l_dem is {c['xbar_l_dem']!r} in one row and "
+                              f"{old['xbar_l_dem']!r} in another; allowed: one DEM result per case")
+        out.setdefault(c["case"], c)
+    return list(out.values())
+
+
+def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str],
+                  previous: str | Path | None = None, profiles: Sequence[str] = ("linear",)) -> "pd.DataFrame":
+    """One row per analysed heap run, coefficient set and speed profile (columns :data:`COLUMNS`).
+
+    ``previous`` is an earlier ``cases.csv``: its cases join the table (predicted
+    afresh) unless a run directory given holds the same case, which then wins.
+    ``profiles`` are names of :data:`PROFILES`; an exponential prediction needs the
+    run's surface speed and threshold (a case without them gets NaN, said on stderr).
 
     Raises
     ------
     AnalysisError
-        When no directory is an analysed heap run.
+        When neither a directory nor the earlier table gives a case.
     """
     import numpy as np
     import pandas as pd
@@ -69,6 +130,9 @@ def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str
     from granmix.model.coefficients import load_coefficients, shipped_or_path
     from granmix.scenes.heap import FLOW_LAYER_DEPTH_D_L
 
+    bad = [p for p in profiles if p not in PROFILES]
+    if bad:
+        raise ConfigError(f"validate: profile {bad[0]!r}; allowed: {', '.join(PROFILES)}")
     dem, seen = [], set()
     for c in (_dem_case(Path(d)) for d in run_dirs):
         if c is None:
@@ -78,37 +142,54 @@ def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str
             continue
         seen.add(c["case"])
         dem.append(c)
+    for c in previous_cases(previous) if previous is not None else []:
+        if c["case"] not in seen:
+            seen.add(c["case"])
+            dem.append(c)
     if not dem:
         raise AnalysisError(f"none of the {len(run_dirs)} directories is an analysed heap run")
     rows = []
-    for name in coefficient_sets:
-        cs = load_coefficients(shipped_or_path(name))
-        for c in dem:
-            measured = c["delta_measured"]
-            delta = float(measured) if isinstance(measured, (int, float)) and measured > 0 else FLOW_LAYER_DEPTH_D_L * c["R_d"] * c["d_s"]
-            try:
-                sol = continuum.solve_heap(np.array([c["R_d"]]), np.array([c["R_rho"]]), np.array([c["c_l"]]), cs,
-                                           L=c["width_m"], delta=delta, d_s=c["d_s"], q=c["q"], warn=False)
-                model = 0.5 + float(sol.offset[0])
-            except Exception as err:  # noqa: BLE001 - a point the model refuses is a row that says so
-                print(f"validate: {c['run_dir']}: {cs.name} gives no prediction ({err})", file=sys.stderr)
-                model = float("nan")
-            rows.append({**{k: c[k] for k in COLUMNS if k in c}, "xbar_l_model": model, "coefficients": cs.name,
-                         "delta_m": delta, "delta_source": "measured" if delta == measured else f"{FLOW_LAYER_DEPTH_D_L:g} d_l"})
+    sets = {name: load_coefficients(shipped_or_path(name)) for name in coefficient_sets}
+    for cs, kind, c in ((sets[n], k, c) for n in coefficient_sets for k in profiles for c in dem):
+        measured = c["delta_measured"]
+        delta = float(measured) if isinstance(measured, (int, float)) and measured > 0 else FLOW_LAYER_DEPTH_D_L * c["R_d"] * c["d_s_m"]
+        try:
+            profile = _profile(kind, c)
+            sol = continuum.solve_heap(np.array([c["R_d"]]), np.array([c["R_rho"]]), np.array([c["c_l"]]), cs,
+                                       L=c["width_m"], delta=delta, d_s=c["d_s_m"], q=c["q_m2_s"], warn=False,
+                                       profile=profile)
+            model = 0.5 + float(sol.offset[0])
+            decay = float("nan") if profile.decay is None else profile.decay
+        except Exception as err:  # noqa: BLE001 - a point the model refuses is a row that says so
+            print(f"validate: {c['run_dir']}: {cs.name} ({kind}) gives no prediction ({err})", file=sys.stderr)
+            model = decay = float("nan")
+        rows.append({**{k: c[k] for k in COLUMNS if k in c}, "xbar_l_model": model, "coefficients": cs.name,
+                     "delta_m": delta, "delta_source": "measured" if delta == measured else f"{FLOW_LAYER_DEPTH_D_L:g} d_l",
+                     "profile": kind, "decay": decay, "model": f"{cs.name}, {kind}"})
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
+def _profile(kind: str, case: dict[str, Any]) -> "SpeedProfile":
+    """The speed profile ``kind`` of one case (an exponential's length from its own speeds)."""
+    from granmix.model.profiles import decay_from_threshold, exponential, linear
+
+    if kind == "linear":
+        return linear()
+    return exponential(decay_from_threshold(float(case["surface_speed_m_s"]), float(case["threshold_m_s"])))
+
+
 def rms_by_set(table: "pd.DataFrame", *, min_width_m: float = 0.0) -> "pd.DataFrame":
-    """RMS of (model - DEM) ``xbar_l`` per coefficient set over the cases at least ``min_width_m`` wide."""
+    """RMS of (model - DEM) ``xbar_l`` per model (set and profile) over the cases at least ``min_width_m`` wide."""
     import numpy as np
     import pandas as pd
 
     rows = []
     part = table[table["width_m"] >= min_width_m - 1e-12]
-    for name, g in part.groupby("coefficients", sort=True):
+    for name, g in part.groupby("model", sort=True):
         diff = (g["xbar_l_model"] - g["xbar_l_dem"]).to_numpy(dtype=float)
         ok = np.isfinite(diff)
-        rows.append({"coefficients": name, "cases": int(ok.sum()), "min_width_m": min_width_m,
+        rows.append({"model": name, "coefficients": g["coefficients"].iloc[0], "profile": g["profile"].iloc[0],
+                     "cases": int(ok.sum()), "min_width_m": min_width_m,
                      "rms": float(np.sqrt(np.mean(diff[ok] ** 2))) if ok.any() else float("nan"),
                      "mean_difference": float(np.mean(diff[ok])) if ok.any() else float("nan")})
     return pd.DataFrame(rows)

@@ -105,6 +105,15 @@ def test_a_screen_runs_in_the_engine_and_reports(tmp_path: Path, liggghts_exe: s
     assert "| kt |" in (tmp_path / "report" / "report.md").read_text()
     case = json.loads(next(work.glob("*/case.json")).read_text())
     assert set(case["levels"]) == {"kt", "lf"}
+    # a later session whose run directory of one case is gone takes that row from the table
+    import shutil
+
+    gone = str(table["case"].iloc[1])
+    shutil.rmtree(work / gone)
+    assert main(["sensitivity", "report", str(cfg_path), "-w", str(work), "-o", str(tmp_path / "again"),
+                 "--previous", str(tmp_path / "report" / "chute.csv")]) == 0
+    again = pd.read_csv(tmp_path / "again" / "chute.csv")
+    pd.testing.assert_frame_equal(again, table)
 
 
 def test_the_conventions_study_refuses_what_is_not_a_heap_run(tmp_path):
@@ -193,3 +202,62 @@ def test_a_point_whose_design_is_incomplete_is_reported_without_effects(tmp_path
     assert set(eff["R_rho"]) == {2.0} and len(eff) == 9
     assert eff.set_index("factor").loc[names[0], "effect"] == pytest.approx(0.02)
     assert "8 of 16 design rows finished" in paths["report"].read_text()
+
+
+def _design_rows(cfg: dict) -> list[dict]:
+    """One chute.csv row per case of the shipped screen, with a response of its own."""
+    rows = []
+    for k, c in enumerate(cases(cfg)):
+        row = {"label": cfg["name"], "case": c.id, "R_d": c.R_d, "R_rho": c.R_rho, "c_l": c.c_l, "row": c.row,
+               "repeat": c.repeat, RESPONSE: 0.01 * k, "se": 0.001, "bins": 30, "cpu_s": 100.0 + k}
+        for n in cfg["factors"]:
+            row[n] = c.values[n]
+            row[f"{n}_level"] = c.levels[n]
+        rows.append(row)
+    return rows
+
+
+def test_an_earlier_screen_table_stands_for_the_runs_a_past_session_made(tmp_path):
+    """The committed chute.csv carries a screen across sessions: with no run directory left, every
+    case takes its row from it; a row of another screen is ignored, one whose levels are not the
+    design's is refused, naming the file, the case and the field."""
+    from granmix.studies.sensitivity.runs import collect
+
+    cfg = load_screen("workflow/config/sensitivity.yaml")
+    rows = _design_rows(cfg)
+    earlier = tmp_path / "chute.csv"
+    pd.DataFrame(rows + [{**rows[0], "label": "other", "case": "0000000000"}]).to_csv(earlier, index=False)
+    (tmp_path / "runs").mkdir()
+    table = collect(cfg, tmp_path / "runs", previous=earlier)
+    assert list(table["case"]) == [r["case"] for r in rows]
+    assert np.allclose(table[RESPONSE], [r[RESPONSE] for r in rows])
+    bad = [dict(r) for r in rows]
+    bad[3]["gap_level"] = -bad[3]["gap_level"]
+    pd.DataFrame(bad).to_csv(earlier, index=False)
+    with pytest.raises(ConfigError, match=rf"chute.csv: case {rows[3]['case']}: gap_level is .*the design's value"):
+        collect(cfg, tmp_path / "runs", previous=earlier)
+    pd.DataFrame(rows).drop(columns=["se"]).to_csv(earlier, index=False)
+    with pytest.raises(ConfigError, match=r"column\(s\) \['se'\] missing"):
+        collect(cfg, tmp_path / "runs", previous=earlier)
+
+
+def test_an_earlier_heap_table_keeps_the_rows_not_measured_again(tmp_path):
+    from granmix.studies.sensitivity.heap import COLUMNS, heap_table, keep_previous
+
+    earlier = tmp_path / "heap40.csv"
+    pd.DataFrame([
+        {"label": "fixed-inlet", "R_d": 1.5, "R_rho": 1, "c_l": 0.1, "duration_s": 16, "xbar_l": 0.81,
+         "xbar_l_se": 0.01, "cpu_s": 7000.0},
+        {"label": "baseline", "R_d": 1.5, "R_rho": 1.0, "c_l": 0.1, "duration_s": 2, "xbar_l": 0.1,
+         "xbar_l_se": 0.01, "cpu_s": 1.0, "feed.drop_height": 0.03},
+    ]).to_csv(earlier, index=False)
+    run = _finished_heap(tmp_path, "base", 0.6, wall=100.0)  # tiny: R_d 1.5, R_rho 1, feed c_l 0.1
+    now = heap_table([("baseline", run)])
+    merged = keep_previous(now, earlier)
+    assert list(merged["label"]) == ["fixed-inlet", "baseline"]
+    assert list(merged.columns) == list(COLUMNS) + ["feed.drop_height"]
+    assert list(merged["xbar_l"]) == [0.81, 0.6]  # the re-measured run replaces its old row
+    assert len(keep_previous(None, earlier)) == 2
+    pd.DataFrame({"label": ["x"]}).to_csv(earlier, index=False)
+    with pytest.raises(ConfigError, match=r"heap40.csv: column\(s\) .*'R_d'.* missing"):
+        keep_previous(now, earlier)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,7 @@ from granmix.studies.validation import rms_by_set, validate_runs
 def analysed(tmp: Path, name: str, xbar: float, delta: float | None, **species: float) -> Path:
     """A rendered paper-scene run directory with the metrics an analysis would leave."""
     out = render("paper", tmp / name, {"run": {"duration": 10}, "species": species})
-    layer = {} if delta is None else {"delta_m": delta}
+    layer = {} if delta is None else {"delta_m": delta, "surface_speed_m_s": 0.11, "threshold_m_s": 0.014}
     write_metrics(out, {"xbar_l": xbar, "xbar_l_se": 0.01, "class": "rising", "simulated_time_s": 10.0,
                         "flowing_layer": layer})
     return out
@@ -63,3 +64,27 @@ def test_validate_writes_its_table_rms_and_figure(tmp_path: Path) -> None:
             "coefficients", "delta_m"} <= set(cases.columns)
     assert (tmp_path / "val" / "validation.png").stat().st_size > 10_000
     assert len(pd.read_csv(tmp_path / "val" / "rms.csv")) == 4
+    # a later session: the run directories are gone, the table carries the cases, and both profiles run
+    for d in runs:
+        shutil.rmtree(d)
+    assert main(["validate", "--previous", str(tmp_path / "val" / "cases.csv"), "--coefficients", "granmix-chute-v2",
+                 "--profile", "linear", "--profile", "exponential", "-o", str(tmp_path / "again")]) == 0
+    again = pd.read_csv(tmp_path / "again" / "cases.csv")
+    lin = again[again["profile"] == "linear"].reset_index(drop=True)
+    before = cases[cases["coefficients"] == "granmix-chute-v2"].reset_index(drop=True)
+    np.testing.assert_allclose(lin["xbar_l_model"], before["xbar_l_model"], rtol=1e-12)
+    assert list(lin["delta_source"]) == ["measured", "measured"]
+    exp = again[again["profile"] == "exponential"]
+    np.testing.assert_allclose(exp["decay"], 1 / np.log(0.11 / 0.014), rtol=1e-5)  # as the table writes it
+    assert set(again["model"]) == {"granmix-chute-v2, linear", "granmix-chute-v2, exponential"}
+
+
+def test_an_earlier_table_must_hold_what_a_prediction_needs(tmp_path: Path) -> None:
+    from granmix.core.errors import ConfigError
+    from granmix.studies.validation import previous_cases
+
+    pd.DataFrame({"case": ["a"], "R_d": [1.5]}).to_csv(tmp_path / "cases.csv", index=False)
+    with pytest.raises(ConfigError, match=r"cases.csv: column\(s\) .*'d_s_m'.* missing"):
+        previous_cases(tmp_path / "cases.csv")
+    with pytest.raises(ConfigError, match="profile 'cubic'; allowed: linear, exponential"):
+        validate_runs([], ["granmix-chute-v2"], profiles=["cubic"])

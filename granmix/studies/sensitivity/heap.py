@@ -23,7 +23,7 @@ from granmix.core.errors import AnalysisError, ConfigError
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
-__all__ = ["COLUMNS", "heap_table", "grid_runs"]
+__all__ = ["COLUMNS", "heap_table", "grid_runs", "keep_previous"]
 
 COLUMNS: tuple[str, ...] = ("label", "R_d", "R_rho", "c_l", "duration_s", "xbar_l", "xbar_l_se", "cpu_s")
 
@@ -105,3 +105,36 @@ def heap_table(runs: Sequence[tuple[str, str | os.PathLike[str]]]) -> "pd.DataFr
             row[f] = json.dumps(value, sort_keys=True) if isinstance(value, list) else value
         rows.append(row)
     return pd.DataFrame(rows, columns=list(COLUMNS) + factors)
+
+
+def keep_previous(table: "pd.DataFrame | None", path: str | os.PathLike[str]) -> "pd.DataFrame":
+    """``table`` with the rows of an earlier ``heap40.csv`` that it does not measure again.
+
+    A row of the earlier table is kept when no row of ``table`` has its ``label``,
+    ``R_d``, ``R_rho`` and ``c_l`` (a run of a past session whose directory is gone);
+    a run measured again replaces it. The earlier rows come first, in their order.
+    ``table`` may be ``None`` (nothing measured now).
+
+    Raises
+    ------
+    ConfigError
+        When the earlier table cannot be read or lacks a column of :data:`COLUMNS`.
+    """
+    import pandas as pd
+
+    try:
+        old = pd.read_csv(path)
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise ConfigError(f"{path}: cannot read the earlier heap table ({exc})") from None
+    missing = [c for c in COLUMNS if c not in old.columns]
+    if missing:
+        raise ConfigError(f"{path}: column(s) {missing} missing; allowed: a table `granmix sensitivity heap40` wrote")
+    if table is None or table.empty:
+        return old
+    key = ["label", "R_d", "R_rho", "c_l"]
+    new_keys = {tuple(float(v) if k != "label" else str(v) for k, v in zip(key, r)) for r in table[key].itertuples(index=False)}
+    keep = [tuple(float(v) if k != "label" else str(v) for k, v in zip(key, r)) not in new_keys
+            for r in old[key].itertuples(index=False)]
+    merged = pd.concat([old[keep], table], ignore_index=True)
+    factors = [c for c in merged.columns if c not in COLUMNS]
+    return merged[list(COLUMNS) + sorted(factors)]

@@ -107,20 +107,75 @@ def case_row(cfg: Mapping[str, Any], case: ScreenCase, rundir: str | Path) -> di
     return row
 
 
-def collect(cfg: Mapping[str, Any], workdir: str | Path) -> "pd.DataFrame":
-    """One row per finished case (unfinished ones are named on standard error and left out)."""
+def collect(cfg: Mapping[str, Any], workdir: str | Path,
+            previous: str | Path | None = None) -> "pd.DataFrame":
+    """One row per finished case (unfinished ones are named on standard error and left out).
+
+    Parameters
+    ----------
+    cfg : mapping
+        The screen (:func:`granmix.studies.sensitivity.design.load_screen`).
+    workdir : path
+        The directory given to ``granmix sensitivity run``.
+    previous : path, optional
+        A table an earlier report wrote (``chute.csv``), e.g. the committed one of a
+        past session whose run directories are gone. A case not finished in
+        ``workdir`` takes its row from there, after the row's screen, point and factor
+        levels are checked against the design; a finished run is measured afresh.
+
+    Raises
+    ------
+    ConfigError
+        When ``previous`` lacks a column the rows need, or holds a row of a case id
+        whose point or levels are not the design's.
+    AnalysisError
+        When no case has a row.
+    """
     import pandas as pd
 
     from granmix.runs.rundir import is_finished
 
+    kept = _previous_rows(cfg, previous) if previous is not None else {}
     rows = []
     for case in cases(cfg):
         d = Path(workdir) / case.id
-        if not is_finished(d):
+        if is_finished(d):
+            rows.append(case_row(cfg, case, d))
+        elif case.id in kept:
+            rows.append(kept[case.id])
+        else:
             print(f"sensitivity: case {case.id} (row {case.row}, repeat {case.repeat}, R_d={case.R_d:g}, "
                   f"R_rho={case.R_rho:g}) has not finished; left out", file=sys.stderr)
-            continue
-        rows.append(case_row(cfg, case, d))
     if not rows:
         raise AnalysisError(f"{workdir}: no finished screen run")
     return pd.DataFrame(rows)
+
+
+def _previous_rows(cfg: Mapping[str, Any], path: str | Path) -> dict[str, dict[str, Any]]:
+    """The rows of an earlier ``chute.csv`` by case id, each checked against the screen's design."""
+    import pandas as pd
+
+    try:
+        table = pd.read_csv(path)
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise ConfigError(f"{path}: cannot read the earlier screen table ({exc})") from None
+    need = ["label", "case", "R_d", "R_rho", "c_l", "row", "repeat", "w_l_over_gamma_dot_d_s", "se", "bins", "cpu_s"]
+    need += [f"{n}_level" for n in cfg["factors"]]
+    missing = [c for c in need if c not in table.columns]
+    if missing:
+        raise ConfigError(f"{path}: column(s) {missing} missing; allowed: a chute.csv that "
+                          f"`granmix sensitivity report` wrote for this screen")
+    design = {c.id: c for c in cases(cfg)}
+    out: dict[str, dict[str, Any]] = {}
+    for rec in table.to_dict("records"):
+        case = design.get(str(rec["case"]))
+        if case is None or rec["label"] != cfg["name"]:
+            continue  # another screen's or an older design's run: not this screen's evidence
+        expect = {"R_d": case.R_d, "R_rho": case.R_rho, "row": case.row, "repeat": case.repeat}
+        expect.update({f"{n}_level": case.levels[n] for n in cfg["factors"]})
+        for field, value in expect.items():
+            if float(rec[field]) != float(value):
+                raise ConfigError(f"{path}: case {case.id}: {field} is {rec[field]!r}; allowed: {value!r}, "
+                                  f"the design's value for that case")
+        out[case.id] = rec
+    return out
