@@ -196,16 +196,24 @@ def rms_by_set(table: "pd.DataFrame", *, min_width_m: float = 0.0) -> "pd.DataFr
 
 
 def write_validation(table: "pd.DataFrame", out_dir: str | Path) -> dict[str, Path]:
-    """Write ``cases.csv``, ``rms.csv`` (all cases, and the 40 cm ones) and ``validation.png`` into ``out_dir``."""
+    """Write ``cases.csv``, ``rms.csv`` (all cases, and the 40 cm ones), ``validation.png`` and
+    ``crossings.csv`` (each row of two or more density ratios: the DEM's and each model's
+    crossing, :mod:`granmix.studies.crossings`) into ``out_dir``."""
     import pandas as pd
 
     from granmix.figures.plots import save_figure
     from granmix.figures.validation import validation_scatter
 
+    from granmix.model.coefficients import load_coefficients, shipped_or_path
+    from granmix.studies.crossings import crossings_table
+
     out = make_dirs(Path(out_dir))
-    paths = {"cases": out / "cases.csv", "rms": out / "rms.csv", "figure": out / "validation.png"}
+    paths = {"cases": out / "cases.csv", "rms": out / "rms.csv", "figure": out / "validation.png",
+             "crossings": out / "crossings.csv"}
     write_text_atomic(paths["cases"], table.to_csv(index=False, float_format="%.6g"))
     rms = pd.concat([rms_by_set(table), rms_by_set(table, min_width_m=0.4)], ignore_index=True)
     write_text_atomic(paths["rms"], rms.to_csv(index=False, float_format="%.6g"))
     save_figure(validation_scatter(table), paths["figure"])
+    sets = {n: load_coefficients(shipped_or_path(n)) for n in sorted(set(table["coefficients"]))}
+    write_text_atomic(paths["crossings"], crossings_table(table, sets).to_csv(index=False, float_format="%.4g"))
     return paths

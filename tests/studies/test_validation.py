@@ -64,6 +64,9 @@ def test_validate_writes_its_table_rms_and_figure(tmp_path: Path) -> None:
             "coefficients", "delta_m"} <= set(cases.columns)
     assert (tmp_path / "val" / "validation.png").stat().st_size > 10_000
     assert len(pd.read_csv(tmp_path / "val" / "rms.csv")) == 4
+    cross = pd.read_csv(tmp_path / "val" / "crossings.csv")  # both runs rise: no DEM crossing, a model one each
+    assert {"R_d", "c_l", "R_rho_dem", "R_rho_dem_lo", "R_rho_dem_hi", "R_rho_model"} <= set(cross.columns)
+    assert list(cross["note"]) == ["all rising", "all rising"] and np.all(cross["R_rho_model"] > 2)
     # a later session: the run directories are gone, the table carries the cases, and both profiles run
     for d in runs:
         shutil.rmtree(d)

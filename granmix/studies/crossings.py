@@ -1,0 +1,160 @@
+"""Where a row of heap cases crosses from rising to sinking: the DEM's and the model's density ratio.
+
+Along a row of fixed ``R_d`` and feed ``c_l`` the deposit's offset ``xbar_l - 0.5``
+falls as ``R_rho`` grows (large particles rise at low density ratio and sink at high).
+:func:`dem_crossings` locates the density ratio at which the DEM's offset is zero by
+linear interpolation between the two neighbouring cases whose offsets differ in sign,
+and its interval from the curves ``offset +- 2 se`` drawn through the row the same way
+(where such a curve does not reach zero inside the row's cases, that side of the
+interval is open and left NaN). Several runs of one density ratio (e.g. a plain and a
+retiring run of the same scene) are combined by their inverse-variance mean first.
+:func:`model_crossing` finds the model's zero of the same offset with the continuum
+model (:func:`granmix.model.continuum.solve_heap`), at the row's mean measured depth.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from granmix.core.errors import AnalysisError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+    from granmix.model.coefficients import CoefficientSet
+    from granmix.model.profiles import SpeedProfile
+
+__all__ = ["CROSSING_COLUMNS", "combine_repeats", "zero_of", "dem_crossings", "model_crossing", "crossings_table"]
+
+#: Columns of ``crossings.csv``.
+CROSSING_COLUMNS: tuple[str, ...] = ("R_d", "c_l", "width_m", "R_rho_dem", "R_rho_dem_lo", "R_rho_dem_hi",
+                                     "R_rho_model", "model", "density_ratios", "note")
+
+
+def combine_repeats(R_rho: Sequence[float], offset: Sequence[float], se: Sequence[float]) -> tuple[np.ndarray, ...]:
+    """One offset per density ratio, sorted: the inverse-variance mean of its runs and its error."""
+    r, o, s = (np.asarray(v, dtype=float) for v in (R_rho, offset, se))
+    keys = np.unique(r)
+    mean, err = [], []
+    for k in keys:
+        w = 1.0 / s[r == k] ** 2
+        mean.append(float(np.sum(w * o[r == k]) / np.sum(w)))
+        err.append(float(math.sqrt(1.0 / np.sum(w))))
+    return keys, np.array(mean), np.array(err)
+
+
+def zero_of(x: np.ndarray, y: np.ndarray) -> float:
+    """The first ``x`` where the piecewise-linear curve through ``(x, y)`` reaches zero from above (NaN if none)."""
+    for k in range(len(x) - 1):
+        if y[k] >= 0.0 > y[k + 1] or (y[k] > 0.0 >= y[k + 1]):
+            return float(x[k] + (x[k + 1] - x[k]) * y[k] / (y[k] - y[k + 1]))
+    return float("nan")
+
+
+def dem_crossings(cases: "pd.DataFrame", *, min_width_m: float = 0.0) -> "pd.DataFrame":
+    """The DEM crossing of every row (``R_d``, ``c_l``, ``width_m``) of at least two density ratios.
+
+    Parameters
+    ----------
+    cases : pandas.DataFrame
+        One row per DEM case with ``R_d, R_rho, c_l, width_m, xbar_l_dem, xbar_l_dem_se``
+        (extra rows of the same case, one per model, are ignored by case id).
+    min_width_m : float
+        Leave out heaps narrower than this, m.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``R_d, c_l, width_m, R_rho_dem, R_rho_dem_lo, R_rho_dem_hi, density_ratios, note``.
+    """
+    import pandas as pd
+
+    dem = cases.drop_duplicates("case") if "case" in cases.columns else cases
+    dem = dem[dem["width_m"] >= min_width_m - 1e-12]
+    rows = []
+    for (R_d, c_l, width), g in dem.groupby(["R_d", "c_l", "width_m"], sort=True):
+        r, o, s = combine_repeats(g["R_rho"], g["xbar_l_dem"] - 0.5, g["xbar_l_dem_se"])
+        if len(r) < 2:
+            continue
+        mid = zero_of(r, o)
+        lo, hi = zero_of(r, o - 2 * s), zero_of(r, o + 2 * s)
+        if not math.isfinite(mid):
+            note = "all rising" if np.all(o > 0) else "all sinking" if np.all(o < 0) else "no crossing from rising to sinking"
+        elif math.isfinite(lo) and math.isfinite(hi):
+            note = "bracketed"
+        else:
+            note = "crossing found; a side of its 2-se interval is open"
+        rows.append({"R_d": float(R_d), "c_l": float(c_l), "width_m": float(width), "R_rho_dem": mid,
+                     "R_rho_dem_lo": lo, "R_rho_dem_hi": hi,
+                     "density_ratios": " ".join(f"{v:g}" for v in r), "note": note})
+    return pd.DataFrame(rows, columns=[c for c in CROSSING_COLUMNS if c not in ("R_rho_model", "model")])
+
+
+def model_crossing(R_d: float, c_l: float, coefficients: "CoefficientSet", *, L: float, delta: float, d_s: float,
+                   profile: "SpeedProfile | None" = None, bracket: tuple[float, float] = (0.5, 8.0)) -> float:
+    """The ``R_rho`` at which the continuum model's offset is zero (NaN when it does not change sign in ``bracket``).
+
+    Parameters
+    ----------
+    R_d, c_l : float
+        Size ratio and feed concentration of the row.
+    coefficients : CoefficientSet
+        The set of ``C_1``, ``C_2``.
+    L, delta, d_s : float
+        Heap length, flowing-layer depth and small diameter, m.
+    profile : SpeedProfile, optional
+        The speed shape (default linear).
+    bracket : (float, float)
+        Density ratios searched.
+
+    Raises
+    ------
+    AnalysisError
+        When the bracket is not increasing and positive.
+    """
+    from scipy.optimize import brentq
+
+    from granmix.model import continuum
+
+    a, b = bracket
+    if not 0.0 < a < b:
+        raise AnalysisError(f"model crossing: bracket {bracket!r}; allowed: 0 < low < high")
+
+    def offset(R_rho: float) -> float:
+        sol = continuum.solve_heap(R_d, R_rho, c_l, coefficients, L=L, delta=delta, d_s=d_s, warn=False,
+                                   profile=profile)
+        return float(sol.offset[0])
+
+    grid = np.geomspace(a, b, 7)
+    values = [offset(float(v)) for v in grid]
+    for k in range(len(grid) - 1):
+        if values[k] > 0.0 >= values[k + 1]:
+            return float(brentq(offset, float(grid[k]), float(grid[k + 1]), xtol=1e-3))
+    return float("nan")
+
+
+def crossings_table(table: "pd.DataFrame", coefficient_sets: dict[str, Any], *, min_width_m: float = 0.0) -> "pd.DataFrame":
+    """``crossings.csv``: each row's DEM crossing beside every model's (set and profile) of the validation table."""
+    import pandas as pd
+
+    from granmix.model.profiles import exponential, linear
+
+    dem = dem_crossings(table, min_width_m=min_width_m)
+    rows = []
+    for _, row in dem.iterrows():
+        part = table[(table["R_d"] == row["R_d"]) & (table["c_l"] == row["c_l"]) & (table["width_m"] == row["width_m"])]
+        for name, g in part.groupby("model", sort=True):
+            kind = str(g["profile"].iloc[0])
+            decay = float(np.nanmean(g["decay"])) if kind == "exponential" else float("nan")
+            if kind == "exponential" and not math.isfinite(decay):
+                continue
+            cs = coefficient_sets[str(g["coefficients"].iloc[0])]
+            profile = linear() if kind == "linear" else exponential(decay)
+            R = model_crossing(float(row["R_d"]), float(row["c_l"]), cs, L=float(row["width_m"]),
+                               delta=float(np.mean(g["delta_m"])), d_s=float(g["d_s_m"].iloc[0]), profile=profile)
+            rows.append({**row.to_dict(), "R_rho_model": R, "model": name})
+    return pd.DataFrame(rows, columns=list(CROSSING_COLUMNS))
