@@ -446,6 +446,18 @@ def read_run_record(rundir: str | Path, *, missing_ok: bool = False) -> dict[str
     return dict(read_json(path))
 
 
+def core_seconds(record: Mapping[str, Any]) -> float:
+    """Core-seconds a finished run's engine took: each segment's wall time times its ranks.
+
+    A run resumed with another rank count is counted segment by segment; a record
+    without segments counts ``wall_time_s`` times ``ranks``.
+    """
+    segments = record.get("segments") or []
+    if segments:
+        return float(sum(float(s["wall_s"]) * int(s.get("ranks", 1)) for s in segments))
+    return float(record["wall_time_s"]) * int(record.get("ranks", 1))
+
+
 def write_segments(rundir: str | Path, segments: list[dict[str, Any]]) -> None:
     """Write ``segments.json``: one entry per engine segment of the run so far."""
     write_json_atomic(Path(rundir) / SEGMENTS_JSON, list(segments))

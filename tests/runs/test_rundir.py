@@ -78,3 +78,13 @@ def test_records_round_trip(tmp_path: Path) -> None:
     rundir.write_case_record(tmp_path, {"id": "abc", "scene": {}})
     assert rundir.read_case_record(tmp_path)["id"] == "abc" and rundir.has_case_record(tmp_path)
     assert not list(tmp_path.glob("*.in_progress"))
+
+
+def test_core_seconds_count_each_segment_at_its_own_rank_count():
+    """A run resumed on two ranks after one: each segment's wall time times its ranks."""
+    from granmix.runs.rundir import core_seconds
+
+    rec = {"wall_time_s": 300.0, "ranks": 2,
+           "segments": [{"wall_s": 100.0, "ranks": 1}, {"wall_s": 200.0, "ranks": 2}]}
+    assert core_seconds(rec) == 500.0
+    assert core_seconds({"wall_time_s": 300.0, "ranks": 2}) == 600.0

@@ -52,11 +52,14 @@ def grid_runs(config: str | os.PathLike[str], results: str | os.PathLike[str] = 
 
 
 def _cpu_s(d: Path, run: Mapping[str, Any]) -> float:
-    """CPU seconds of a run: the bench's ``os.wait4`` measure where present, else wall time times ranks."""
+    """CPU seconds of a run: the bench's ``os.wait4`` measure where present, else its segments'
+    wall time times their ranks (:func:`granmix.runs.rundir.core_seconds`)."""
+    from granmix.runs.rundir import core_seconds
+
     bench = d / "bench-cpu.json"
     if bench.exists():
         return float(json.loads(bench.read_text())["cpu_s"])
-    return float(run["wall_time_s"]) * int(run.get("ranks", 1))
+    return core_seconds(run)
 
 
 def heap_table(runs: Sequence[tuple[str, str | os.PathLike[str]]]) -> "pd.DataFrame":

@@ -93,7 +93,7 @@ def response(cfg: Mapping[str, Any], rundir: str | Path) -> tuple[float, float, 
 
 def case_row(cfg: Mapping[str, Any], case: ScreenCase, rundir: str | Path) -> dict[str, Any]:
     """One table row: the case, its factors' values and levels, its response and its CPU time."""
-    from granmix.runs.rundir import read_run_record
+    from granmix.runs.rundir import core_seconds, read_run_record
 
     y, se, bins = response(cfg, rundir)
     rec = read_run_record(rundir)
@@ -103,7 +103,7 @@ def case_row(cfg: Mapping[str, Any], case: ScreenCase, rundir: str | Path) -> di
         row[name] = case.values[name]
         row[f"{name}_level"] = case.levels[name]
     row.update({"w_l_over_gamma_dot_d_s": y, "se": se, "bins": bins,
-                "cpu_s": float(rec["wall_time_s"]) * int(rec.get("ranks", 1))})
+                "cpu_s": core_seconds(rec)})
     return row
 
 
