@@ -66,10 +66,10 @@ def _heap40(args: argparse.Namespace) -> int:
         if not sep or not label or not path:
             raise ConfigError(f"--run {spec!r}: expected LABEL=RUN_DIR, e.g. --run plain=runs/cost/plain-...")
         runs.append((label, path))
-    # with an earlier table, no run measured now is fine (the table is kept as it was)
-    measured = heap_table(runs) if runs or not args.previous else None
-    table = keep_previous(measured, args.previous) if args.previous else measured
-    assert table is not None
+    if args.previous:  # with an earlier table, no run measured now is fine (the table is kept as it was)
+        table = keep_previous(heap_table(runs) if runs else None, args.previous)
+    else:
+        table = heap_table(runs)
     out = Path(args.output)
     make_dirs(out.parent)
     write_text_atomic(out, table.to_csv(index=False, float_format="%.6g"))

@@ -9,6 +9,9 @@
 #
 # The chute screen's first factors join as further series once the screen has ranked them.
 #
+# The runs do not stop themselves (run.stop_when): a stop decides a class, and this grid
+# measures the size of each factor's effect, which needs every run's full 16 s window.
+#
 #   granmix cases workflow/config/fidelity-heap.yaml --plan
 #   snakemake --configfile workflow/config/fidelity-heap.yaml --cores 2
 #   granmix sensitivity heap40 workflow/config/fidelity-heap.yaml -o docs/fidelity/heap40.csv
