@@ -67,7 +67,10 @@ def _heap40(args: argparse.Namespace) -> int:
             raise ConfigError(f"--run {spec!r}: expected LABEL=RUN_DIR, e.g. --run plain=runs/cost/plain-...")
         runs.append((label, path))
     if args.previous:  # with an earlier table, no run measured now is fine (the table is kept as it was)
-        table = keep_previous(heap_table(runs) if runs else None, args.previous)
+        import pandas as pd
+
+        earlier = [c for c in pd.read_csv(args.previous, nrows=0).columns if "." in c] if Path(args.previous).exists() else []
+        table = keep_previous(heap_table(runs, earlier) if runs else None, args.previous)
     else:
         table = heap_table(runs)
     out = Path(args.output)

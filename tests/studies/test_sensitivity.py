@@ -149,6 +149,9 @@ def test_the_heap_table_names_each_rows_factor_levels_and_its_cpu_time(tmp_path)
     assert list(t["feed.drop_height"]) == [0.03, 0.1]
     assert list(t["cpu_s"]) == [200.0, 61.5]  # wall time x ranks, or what the bench measured
     assert list(t["xbar_l"]) == [0.6, 0.55] and list(t["duration_s"]) == [2.0, 2.0]
+    # a run alone varies nothing, yet keeps the columns of the earlier table it joins
+    alone = heap_table([("baseline", base)], ["feed.drop_height"])
+    assert list(alone.columns) == list(COLUMNS) + ["feed.drop_height"] and list(alone["feed.drop_height"]) == [0.03]
 
 
 def test_the_heap_table_refuses_runs_it_cannot_tabulate(tmp_path):

@@ -62,13 +62,16 @@ def _cpu_s(d: Path, run: Mapping[str, Any]) -> float:
     return core_seconds(run)
 
 
-def heap_table(runs: Sequence[tuple[str, str | os.PathLike[str]]]) -> "pd.DataFrame":
+def heap_table(runs: Sequence[tuple[str, str | os.PathLike[str]]], fields: Sequence[str] = ()) -> "pd.DataFrame":
     """One row per labelled, analysed heap run directory.
 
     Parameters
     ----------
     runs : sequence of (label, path)
         Finished and analysed heap run directories (scene, run and metrics records).
+    fields : sequence of str
+        Dotted scene fields to give a column even where these runs do not vary them
+        (the factor columns of an earlier table the rows will join).
 
     Returns
     -------
@@ -94,7 +97,8 @@ def heap_table(runs: Sequence[tuple[str, str | os.PathLike[str]]]) -> "pd.DataFr
         if doc["scene_type"] != "heap":
             raise ConfigError(f"{d}: scene_type is {doc['scene_type']!r}; allowed: 'heap'")
         records.append((label, d, doc["scene"], read_run_record(d), read_metrics(d)))
-    factors = [f for f in varied_fields([r[2] for r in records]) if f not in _NOT_FACTORS]
+    varied = varied_fields([r[2] for r in records])
+    factors = [f for f in [*varied, *(f for f in fields if f not in varied)] if f not in _NOT_FACTORS]
     rows = []
     for label, d, scene, run, metrics in records:
         flat = flatten(scene)
