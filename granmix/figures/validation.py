@@ -14,7 +14,8 @@ def validation_scatter(table: Any, ax: Any = None, title: str | None = None) -> 
 
     ``table`` has the columns of :func:`granmix.studies.validation.validate_runs`
     (``model``, ``xbar_l_dem``, ``xbar_l_dem_se``, ``xbar_l_model``; one marker per
-    ``model``, a coefficient set with a speed profile). The DEM
+    ``model``, a coefficient set with a speed profile, or per ``coefficients`` where the
+    table has no ``model`` column). The DEM
     points carry 2-se bars; the 1:1 line and the mixed band (grey) frame them; each
     set's RMS difference is in its legend entry.
     """
@@ -29,7 +30,8 @@ def validation_scatter(table: Any, ax: Any = None, title: str | None = None) -> 
     ax.axhspan(-MIXED_BAND, MIXED_BAND, color=GREY, alpha=0.12, lw=0)
     ax.axvspan(-MIXED_BAND, MIXED_BAND, color=GREY, alpha=0.12, lw=0, label=rf"mixed band $\pm{MIXED_BAND:g}$")
     ax.plot([-lim, lim], [-lim, lim], color=GREY, lw=1.0, ls="--", label="1:1")
-    for k, (name, part) in enumerate(table.groupby("model", sort=True)):
+    key = "model" if "model" in table.columns else "coefficients"  # a table of one profile may name sets only
+    for k, (name, part) in enumerate(table.groupby(key, sort=True)):
         d = part["xbar_l_dem"].to_numpy(dtype=float) - 0.5
         m = part["xbar_l_model"].to_numpy(dtype=float) - 0.5
         se = part["xbar_l_dem_se"].to_numpy(dtype=float)
