@@ -218,12 +218,13 @@ def test_the_workflow_reads_configs_as_granmix_does(tmp_path: Path) -> None:
     assert f"{twice}: line {line}: duplicate key 'ranks' (first at line {first})" in proc.stdout, proc.stdout
 
 
-def _resumable_before_half(case_dir: Path) -> bool:
+def _resumable_part_way(case_dir: Path) -> bool:
+    """True once the case has a complete restart file short of its last step."""
     restart = newest_complete_restart(case_dir)
     if restart is None:
         return False
     total = json.loads((case_dir / "scene.json").read_text())["derived"]["steps_total"]
-    return 0 < restart[0] <= total // 2
+    return 0 < restart[0] < total
 
 
 def _wait_for_kill_point(work: Path, proc: subprocess.Popen[str], ids: list[str], timeout: float) -> tuple[str, str]:
@@ -236,13 +237,15 @@ def _wait_for_kill_point(work: Path, proc: subprocess.Popen[str], ids: list[str]
                                  f"{proc.stdout.read() if proc.stdout else ''}")
         # finished: analysed, so Snakemake has recorded its simulation as complete
         done = [i for i in ids if (cases / i / "metrics.json").exists()]
-        # part-way: in the first half of its run, with a restart file the runner would
-        # resume from (its step is in the log)
+        # part-way: not finished, with a restart file the runner would resume from (its
+        # step is in the log). Any restart short of the end will do: on a fast machine
+        # the cases that started beside the first finished one are already well into
+        # their runs by the time it has been analysed.
         running = [i for i in ids if i not in done and (cases / i / "scene.json").exists()
-                   and _resumable_before_half(cases / i)]
+                   and _resumable_part_way(cases / i)]
         if done and running:
             return done[0], running[0]
-        time.sleep(0.05)
+        time.sleep(0.02)
     raise AssertionError(f"no moment with one case finished and another part-way within {timeout} s")
 
 
