@@ -63,19 +63,27 @@ def _measure(args: argparse.Namespace) -> int:
 def _measure_heap(args: argparse.Namespace) -> int:
     import pandas as pd
 
-    from granmix.measure.heap_layer import measure_heap_run
+    from granmix.core.errors import ConfigError
+    from granmix.measure.heap_layer import keep_previous_bins, measure_heap_run
     from granmix.measure.layer import select_bins
     from granmix.studies.calibration.runs import write_table
 
+    if not args.run_dirs and not args.previous:
+        raise ConfigError("calibrate measure-heap: nothing to measure; give finished heap run directories "
+                          "and/or --previous BINS_CSV")
     tables = [measure_heap_run(d, t_start=args.t_start, along_bins=args.along_bins, normal_bins=args.normal_bins)
               for d in args.run_dirs]
-    table = pd.concat(tables, ignore_index=True)
+    table = pd.concat(tables, ignore_index=True) if tables else None
+    if args.previous:
+        table = keep_previous_bins(table, args.previous)
+    assert table is not None
     write_table(table, args.output)
     used = select_bins(table)
-    print(f"{args.output}: {len(table)} bins from {len(tables)} heap run(s), {len(used)} dense and sheared "
+    runs = f"{table['case'].nunique()} heap run(s)" + (f", {len(tables)} measured now" if args.previous else "")
+    print(f"{args.output}: {len(table)} bins from {runs}, {len(used)} dense and sheared "
           f"(local c_l {used['c_l'].min():.3g} to {used['c_l'].max():.3g}, inertial number "
           f"{used['inertial_number'].min():.3g} to {used['inertial_number'].max():.3g})" if len(used) else
-          f"{args.output}: {len(table)} bins from {len(tables)} heap run(s), none dense and sheared")
+          f"{args.output}: {len(table)} bins from {runs}, none dense and sheared")
     return 0
 
 
@@ -152,8 +160,11 @@ def register(subparsers: Any) -> None:
 
     q = sub.add_parser("measure-heap", help="per-bin c_l, shear rate, w_l and inertial number in the steady flowing "
                                             "layer of finished heap runs, in the table `calibrate measure` writes")
-    q.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="finished heap run directories")
+    q.add_argument("run_dirs", nargs="*", metavar="RUN_DIR", help="finished heap run directories")
     q.add_argument("-o", "--output", required=True, help="CSV table of bins to write")
+    q.add_argument("--previous", metavar="BINS_CSV",
+                   help="an earlier table of this command: its runs that are not measured now keep their bins "
+                        "(runs of past sessions whose directories are gone); a run measured again replaces them")
     q.add_argument("--t-start", type=float, default=None, metavar="S",
                    help="measure from this simulated time (s); default: each run's steady start, as `granmix analyse` finds it")
     q.add_argument("--along-bins", type=int, default=4, help="bins along the surface over the heap length (default 4)")

@@ -28,9 +28,12 @@ import os
 import shutil
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from granmix.core.errors import ConfigError, StorageError, StoragePathNotFound
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 #: Suffix of a file being written; renamed away when the write is complete.
 IN_PROGRESS = ".in_progress"
@@ -259,3 +262,34 @@ def read_json(path: str | Path, *, what: str = "file") -> Any:
         raise storage_error(err, p, "read", "nothing was changed") from err
     except json.JSONDecodeError as err:
         raise ConfigError(f"{p}: not valid JSON (line {err.lineno}, column {err.colno}): {err.msg}") from err
+
+
+def read_csv_table(path: str | os.PathLike[str], columns: Sequence[str], *, what: str, writer: str,
+                   dtype: Mapping[str, Any] | None = None) -> "pd.DataFrame":
+    """Read a CSV table granmix wrote earlier and check that it has ``columns``.
+
+    ``what`` names the table in the errors ("earlier heap table"), ``writer`` says which
+    table is allowed ("a table `granmix sensitivity heap40` wrote"). A missing, empty or
+    malformed file and a missing column are :class:`ConfigError` naming the file.
+
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "t.csv"
+    >>> _ = p.write_text("case,x\\n0a1,2.5\\n")
+    >>> read_csv_table(p, ["case", "x"], what="table", writer="any", dtype={"case": str})["case"][0]
+    '0a1'
+    >>> read_csv_table(p, ["case", "y"], what="table", writer="a table with y")
+    Traceback (most recent call last):
+    ...
+    granmix.core.errors.ConfigError: ...: column(s) ['y'] missing; allowed: a table with y
+    """
+    import pandas as pd
+
+    p = Path(path)
+    try:
+        table = pd.read_csv(p, dtype=dict(dtype) if dtype else None)
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{p}: cannot read the {what} ({exc})") from None
+    missing = [c for c in columns if c not in table.columns]
+    if missing:
+        raise ConfigError(f"{p}: column(s) {missing} missing; allowed: {writer}")
+    return table

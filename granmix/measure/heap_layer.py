@@ -66,7 +66,8 @@ from granmix.measure.layer import DIFFUSION_A, TABLE_COLUMNS, _window_stats
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
-__all__ = ["HEAP_TABLE_COLUMNS", "DEFAULT_BLOCKS", "MIN_BLOCKS", "PRESSURE_SOLID_FRACTION", "measure_heap_run"]
+__all__ = ["HEAP_TABLE_COLUMNS", "DEFAULT_BLOCKS", "MIN_BLOCKS", "PRESSURE_SOLID_FRACTION", "keep_previous_bins",
+           "measure_heap_run"]
 
 #: Columns of the heap table: the chute table's, then the heap's own.
 HEAP_TABLE_COLUMNS: tuple[str, ...] = TABLE_COLUMNS + ("x_lo_m", "x_hi_m", "inertial_number", "u_m_s", "delta_m")
@@ -388,3 +389,34 @@ def measure_heap_run(
     values = _block_values(stats, groups, plan, heap, bin_volume)
     delta = _layer_depth(in_range, plan, plan.k_along, angle)
     return _table(heap, values, plan, delta, angle, t_lo, t_hi)
+
+
+def keep_previous_bins(table: "pd.DataFrame | None", path: str | Path) -> "pd.DataFrame":
+    """``table`` with the bins of an earlier :func:`measure_heap_run` table it does not measure again.
+
+    The heap calibration's runs take more than a session, and a session's run directories
+    do not outlive it; the table of their bins does. An earlier table's rows are kept for
+    every case ``table`` has no row of; a case measured again replaces them. The earlier
+    rows come first, in their order. ``table`` may be ``None`` (nothing measured now).
+
+    Raises
+    ------
+    ConfigError
+        When the earlier table cannot be read, lacks a column of :data:`HEAP_TABLE_COLUMNS`,
+        or holds a row whose ``role`` is not ``heap`` (a chute table).
+    """
+    import pandas as pd
+
+    from granmix.core.io import read_csv_table
+
+    old = read_csv_table(path, HEAP_TABLE_COLUMNS, what="earlier heap bins table",
+                         writer="a table `granmix calibrate measure-heap` wrote",
+                         dtype={"case": str, "role": str})
+    roles = sorted(set(old["role"]) - {"heap"})
+    if roles:
+        raise ConfigError(f"{path}: role {roles[0]!r} in column role; allowed: 'heap' "
+                          "(a chute table's bins do not join a heap calibration)")
+    if table is None or table.empty:
+        return old[list(HEAP_TABLE_COLUMNS)]
+    kept = old[~old["case"].isin(set(table["case"].astype(str)))]
+    return pd.concat([kept[list(HEAP_TABLE_COLUMNS)], table[list(HEAP_TABLE_COLUMNS)]], ignore_index=True)

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from granmix.core.errors import AnalysisError, ConfigError
-from granmix.core.io import make_dirs, write_text_atomic
+from granmix.core.io import make_dirs, read_csv_table, write_text_atomic
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -89,13 +89,8 @@ def previous_cases(path: str | Path) -> list[dict[str, Any]]:
     """
     import pandas as pd
 
-    try:
-        table = pd.read_csv(path, dtype={"case": str})
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise ConfigError(f"{path}: cannot read the earlier validation table ({exc})") from None
-    missing = [c for c in _DEM_COLUMNS if c not in table.columns]
-    if missing:
-        raise ConfigError(f"{path}: column(s) {missing} missing; allowed: a cases.csv `granmix validate` wrote")
+    table = read_csv_table(path, _DEM_COLUMNS, what="earlier validation table",
+                           writer="a cases.csv `granmix validate` wrote", dtype={"case": str})
     out: dict[str, dict[str, Any]] = {}
     for rec in table.to_dict("records"):
         c = {k: rec[k] for k in _DEM_COLUMNS}

@@ -279,3 +279,55 @@ def test_the_command_writes_the_calibration_table_of_several_heaps(runs: dict[fl
     assert len(table) == sum(len(measure_heap_run(d, t_start=0.0)) for d in runs.values())
     assert sorted(table["c_l0"].unique()) == sorted(runs)
     assert "dense and sheared" in capsys.readouterr().out
+
+
+def test_an_earlier_table_keeps_the_bins_of_runs_not_measured_again(runs: dict[float, Path], tmp_path: Path,
+                                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """`measure-heap --previous`: a past session's runs keep their bins, a run measured again replaces its own."""
+    import pandas as pd
+
+    from granmix.cli import main
+    from granmix.studies.calibration.runs import read_table
+
+    first, second = runs[0.25], runs[0.7]
+    one, both, again = tmp_path / "one.csv", tmp_path / "both.csv", tmp_path / "again.csv"
+    assert main(["calibrate", "measure-heap", str(first), "--t-start", "0", "-o", str(one)]) == 0
+    assert main(["calibrate", "measure-heap", str(second), "--t-start", "0", "--previous", str(one), "-o", str(both)]) == 0
+    a, b = read_table(one), read_table(both)
+    assert b["case"].nunique() == 2 and len(b) == len(a) + len(measure_heap_run(second, t_start=0.0))
+    pd.testing.assert_frame_equal(b.iloc[:len(a)].reset_index(drop=True), a)  # the earlier rows first, unchanged
+    # measured again with another start: its rows are replaced, the other run's kept
+    assert main(["calibrate", "measure-heap", str(first), "--t-start", "0.5", "--previous", str(both),
+                 "-o", str(again)]) == 0
+    c = read_table(again)
+    case_a = a["case"].iloc[0]
+    assert set(c.loc[c["case"] == case_a, "t_lo"]) == {0.5}
+    pd.testing.assert_frame_equal(c[c["case"] != case_a].reset_index(drop=True),
+                                  b[b["case"] != case_a].reset_index(drop=True), check_dtype=False)
+    # nothing measured now: the earlier table alone
+    assert main(["calibrate", "measure-heap", "--previous", str(both), "-o", str(again)]) == 0
+    pd.testing.assert_frame_equal(read_table(again), b)
+    capsys.readouterr()
+
+
+def test_an_earlier_table_that_is_not_a_heap_bins_table_is_refused(runs: dict[float, Path], tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    from granmix.cli import main
+
+    one = tmp_path / "one.csv"
+    assert main(["calibrate", "measure-heap", str(runs[0.25]), "--t-start", "0", "-o", str(one)]) == 0
+    chute = tmp_path / "chute.csv"
+    chute.write_text(one.read_text().replace(",heap,", ",chute,"))
+    short = tmp_path / "short.csv"
+    short.write_text("case,role\nx,heap\n")
+    out = tmp_path / "out.csv"
+    capsys.readouterr()
+    for earlier, message in ((chute, "role 'chute' in column role; allowed: 'heap'"),
+                             (short, "missing; allowed: a table `granmix calibrate measure-heap` wrote"),
+                             (tmp_path / "absent.csv", "cannot read the earlier heap bins table")):
+        assert main(["calibrate", "measure-heap", "--previous", str(earlier), "-o", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert str(earlier) in err and message in err, err
+    assert main(["calibrate", "measure-heap", "-o", str(out)]) == 2
+    assert "nothing to measure" in capsys.readouterr().err
+    assert not out.exists()

@@ -10,7 +10,8 @@
 #
 #   granmix cases workflow/config/heap-calibration.yaml --plan     # 10 core-h with the 40 cm check
 #   snakemake --configfile workflow/config/heap-calibration.yaml --cores 2
-#   granmix calibrate measure-heap results/heap-calibration/cases/* -o heap-calibration.bins.csv
+#   granmix calibrate measure-heap results/heap-calibration/cases/* --previous docs/validation/heap-bins.csv \
+#       -o docs/validation/heap-bins.csv    # each session adds its finished runs (no --previous the first time)
 grid: heap-calibration
 description: Heap calibration of C_1 and C_2, 4 x 4 (R_d, R_rho) at feed c_l 0.1 and 0.5, 20 cm heaps, 10 s.
 scene: paper

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from granmix.core.errors import AnalysisError, ConfigError
+from granmix.core.io import read_csv_table
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -129,13 +130,7 @@ def keep_previous(table: "pd.DataFrame | None", path: str | os.PathLike[str]) ->
     """
     import pandas as pd
 
-    try:
-        old = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise ConfigError(f"{path}: cannot read the earlier heap table ({exc})") from None
-    missing = [c for c in COLUMNS if c not in old.columns]
-    if missing:
-        raise ConfigError(f"{path}: column(s) {missing} missing; allowed: a table `granmix sensitivity heap40` wrote")
+    old = read_csv_table(path, COLUMNS, what="earlier heap table", writer="a table `granmix sensitivity heap40` wrote")
     if table is None or table.empty:
         return old
     key = ["label", "R_d", "R_rho", "c_l"]

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from granmix.core.errors import AnalysisError, ConfigError
+from granmix.core.io import read_csv_table
 from granmix.studies.sensitivity.design import ScreenCase, cases
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -153,18 +154,10 @@ def collect(cfg: Mapping[str, Any], workdir: str | Path,
 
 def _previous_rows(cfg: Mapping[str, Any], path: str | Path) -> dict[str, dict[str, Any]]:
     """The rows of an earlier ``chute.csv`` by case id, each checked against the screen's design."""
-    import pandas as pd
-
-    try:
-        table = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise ConfigError(f"{path}: cannot read the earlier screen table ({exc})") from None
     need = ["label", "case", "R_d", "R_rho", "c_l", "row", "repeat", "w_l_over_gamma_dot_d_s", "se", "bins", "cpu_s"]
     need += [f"{n}_level" for n in cfg["factors"]]
-    missing = [c for c in need if c not in table.columns]
-    if missing:
-        raise ConfigError(f"{path}: column(s) {missing} missing; allowed: a chute.csv that "
-                          f"`granmix sensitivity report` wrote for this screen")
+    table = read_csv_table(path, need, what="earlier screen table",
+                           writer="a chute.csv that `granmix sensitivity report` wrote for this screen")
     design = {c.id: c for c in cases(cfg)}
     out: dict[str, dict[str, Any]] = {}
     for rec in table.to_dict("records"):
