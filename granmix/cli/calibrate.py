@@ -129,6 +129,33 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fit_heap(args: argparse.Namespace) -> int:
+    from granmix.core.io import make_dirs
+    from granmix.grids.cases import load_grid
+    from granmix.model.coefficients import save_coefficients
+    from granmix.studies.calibration.heap import CHECK_SERIES, analyse_heap_table, assign_roles, build_heap_set
+    from granmix.studies.calibration.runs import read_table, write_table
+
+    grid = load_grid(args.grid)
+    table = assign_roles(grid, read_table(args.bins), check_series=args.check_series or CHECK_SERIES,
+                         source=args.bins)
+    result = analyse_heap_table(table, degree_R_d=args.degree_R_d, degree_R_rho=args.degree_R_rho)
+    name = args.name or Path(args.output).stem
+    cset = build_heap_set(grid, result, name=name, bins_name=args.bins, date=args.date)
+    save_coefficients(cset, args.output)
+    if args.report:
+        out = make_dirs(args.report)
+        write_table(result["fits"], out / "fits.csv")
+        write_table(result["checks"], out / "surface-checks.csv")
+        write_table(result["widths"], out / "width-checks.csv")
+    widths = result["widths"]
+    agree = int(widths["agree"].eq(True).sum()) if len(widths) else 0
+    print(f"{args.output}: coefficient set {cset.name!r} from {int((result['fits']['role'] == 'fit').sum())} heap "
+          f"points, valid for {cset.validity.describe()}; width check: {agree} of {len(widths)} full-width "
+          f"point(s) agree within 2 errors")
+    return 0
+
+
 def register(subparsers: Any) -> None:
     """Add ``calibrate`` with its sub-commands to the granmix command line."""
     p = subparsers.add_parser("calibrate", help="calibrate C_1, C_2 from periodic-chute runs (plan, run, measure, fit, report)")
@@ -171,6 +198,22 @@ def register(subparsers: Any) -> None:
     q.add_argument("--normal-bins", type=int, default=10,
                    help="bins normal to the surface, one large diameter each, from the surface down (default 10)")
     q.set_defaults(func=_measure_heap)
+
+    q = sub.add_parser("fit-heap", help="fit the heap bins of `measure-heap` per point and as surfaces; write the "
+                                        "heap-calibrated coefficient set")
+    q.add_argument("grid", help="the heap grid the runs belong to, e.g. workflow/config/heap-calibration.yaml")
+    q.add_argument("bins", help="CSV table written by `calibrate measure-heap`")
+    q.add_argument("-o", "--output", required=True, help="coefficient YAML to write")
+    q.add_argument("--name", default=None, help="the set's name (default: the output file's stem)")
+    q.add_argument("--check-series", action="append", metavar="SERIES",
+                   help="a series whose cases check the heap width instead of joining the fit (repeatable; "
+                        "default: check-40cm)")
+    q.add_argument("--degree-R-d", type=int, default=1, help="highest power of ln R_d in the surfaces (default 1)")
+    q.add_argument("--degree-R-rho", type=int, default=1, help="highest power of ln R_rho in the surfaces (default 1)")
+    q.add_argument("--report", metavar="DIR", default=None,
+                   help="also write fits.csv, surface-checks.csv and width-checks.csv to this directory")
+    q.add_argument("--date", default=None, help="provenance date (default: today)")
+    q.set_defaults(func=_fit_heap)
 
     for name, helptext, func in (("fit", "fit the points and the surfaces; write the coefficient set", _fit),
                                  ("report", "write report.md, fits.csv, surface-checks.csv and fits.png", _report)):

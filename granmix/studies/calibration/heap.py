@@ -1,0 +1,185 @@
+"""A coefficient set fitted where the model is used: in the flowing layers of bounded heaps.
+
+Physics brief §7: the published calibration measures ``w_l / (gamma_dot d_s)`` against the
+local ``c_l`` inside the heap's steady flowing layer. ``granmix calibrate measure-heap``
+writes those bins (:func:`granmix.measure.heap_layer.measure_heap_run`) in the chute
+table's columns; this module fits them exactly as the chute calibration does
+(:func:`granmix.studies.calibration.build.analyse_table`: bin selection, the per-point
+weighted fit of ``(1 - c_l)(C_1 + C_2 c_l)``, the polynomial surfaces in
+``(ln R_d, ln R_rho)``, the surface, seed and sanity checks) and writes the set with its
+provenance (:func:`build_heap_set`).
+
+The grid file (``workflow/config/heap-calibration.yaml``) says which case belongs to
+which series; the bins of a case carry its id. Cases of the *check* series (by default
+``check-40cm``: the same points in the full-width heap) are not fitted into the surfaces;
+:func:`width_checks` compares each with the fit of its point, because the grid's heaps are
+half the source study's width and that choice has to be shown harmless.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from granmix.core.errors import ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+    from granmix.grids.cases import Grid
+
+__all__ = ["CHECK_SERIES", "WIDTH_CHECK_C_L", "assign_roles", "analyse_heap_table", "width_checks", "build_heap_set"]
+
+#: The series whose cases check the grid's heap width instead of joining the fit.
+CHECK_SERIES: tuple[str, ...] = ("check-40cm",)
+
+#: The local large-particle concentration at which :func:`width_checks` compares the
+#: two widths' ``y = w_l / (gamma_dot d_s)`` (dimensionless): the feed the study's
+#: anchors and the 40 cm map use, and where the full-width check's bins lie.
+WIDTH_CHECK_C_L = 0.1
+
+
+def assign_roles(grid: "Grid", table: "pd.DataFrame", *, check_series: Sequence[str] = CHECK_SERIES,
+                 source: str = "bins table") -> "pd.DataFrame":
+    """The bins with ``role`` ``fit`` (a case of a fitted series) or ``check`` (a check series' case).
+
+    Raises
+    ------
+    ConfigError
+        When a check series is not in the grid, or a case of the table is not one of the
+        grid's (naming the table, the case and the grid).
+    """
+    names = [s.name for s in grid.series]
+    unknown = [s for s in check_series if s not in names]
+    if unknown:
+        raise ConfigError(f"{grid.source}: check series {unknown[0]!r} is not in the grid; allowed: {', '.join(names)}")
+    role: dict[str, str] = {}
+    for series in grid.series:
+        for case in series.cases:
+            role.setdefault(case.id, "check" if series.name in check_series else "fit")
+    cases = table["case"].astype(str)
+    stray = sorted(set(cases) - set(role))
+    if stray:
+        raise ConfigError(f"{source}: case {stray[0]!r} is not a case of grid {grid.name} ({grid.source}); "
+                          "allowed: the bins of that grid's runs (`granmix cases GRID --ids`)")
+    out = table.copy()
+    out["role"] = cases.map(role)
+    return out
+
+
+def analyse_heap_table(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = None,
+                       degree_R_d: int = 1, degree_R_rho: int = 1) -> dict[str, Any]:
+    """:func:`~granmix.studies.calibration.build.analyse_table` on heap bins with roles, plus ``widths``.
+
+    ``analysis`` holds the bin selection (``min_solid_fraction``, ``min_shear_rate``,
+    ``diffusion_correction``); default: the calibration schema's defaults.
+    """
+    from granmix.core.schema import load_schema, schema_defaults
+    from granmix.studies.calibration.build import analyse_table
+
+    defaults = schema_defaults(load_schema("calibration"))["analysis"]
+    cfg = {"analysis": {**defaults, **(analysis or {})},
+           "surface": {"degree_R_d": degree_R_d, "degree_R_rho": degree_R_rho}}
+    result = analyse_table(cfg, table)
+    result["widths"] = width_checks(result["fits"])
+    result["analysis"] = cfg["analysis"]
+    return result
+
+
+def width_checks(fits: "pd.DataFrame", c_l: float = WIDTH_CHECK_C_L) -> "pd.DataFrame":
+    """Each ``check`` point fit against the ``fit`` of the same point, at local ``c_l``.
+
+    One row per check point: ``y = (1 - c)(C_1 + C_2 c)`` of each fit at ``c = c_l`` with
+    its error from the fit's covariance (``y_fit``, ``y_fit_se``, ``y_check``,
+    ``y_check_se``; dimensionless), the difference in combined errors ``z`` and ``agree``
+    (``|z| <= 2``). A check point without a fit point is listed with ``agree`` empty.
+    """
+    import pandas as pd
+
+    def y_at(r: Any) -> tuple[float, float]:
+        y = (1 - c_l) * (r["C_1"] + r["C_2"] * c_l)
+        var = r["C_1_se"] ** 2 + (c_l * r["C_2_se"]) ** 2 + 2 * c_l * r["cov_12"]
+        return float(y), float((1 - c_l) * math.sqrt(max(var, 0.0)))
+
+    base = {(r["R_d"], r["R_rho"]): r for _, r in fits[fits["role"] == "fit"].iterrows()}
+    rows = []
+    for _, r in fits[fits["role"] == "check"].iterrows():
+        yc, ec = y_at(r)
+        row: dict[str, Any] = {"R_d": r["R_d"], "R_rho": r["R_rho"], "c_l": c_l, "y_check": yc, "y_check_se": ec,
+                               "y_fit": math.nan, "y_fit_se": math.nan, "z": math.nan, "agree": None}
+        b = base.get((r["R_d"], r["R_rho"]))
+        if b is not None:
+            yf, ef = y_at(b)
+            z = (yc - yf) / math.hypot(ec, ef)
+            row.update(y_fit=yf, y_fit_se=ef, z=z, agree=bool(abs(z) <= 2))
+        rows.append(row)
+    columns = ["R_d", "R_rho", "c_l", "y_fit", "y_fit_se", "y_check", "y_check_se", "z", "agree"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_name: str,
+                   date: str | None = None,
+                   engine: str = "LIGGGHTS-PUBLIC 3.8.0 (Debian package liggghts, Open MPI)") -> Any:
+    """The heap-calibrated :class:`~granmix.model.coefficients.CoefficientSet` with its provenance.
+
+    The validity range is the fitted points' ``R_d`` and ``R_rho`` span and the fitted
+    bins' local ``c_l`` span. ``grid.source`` and ``bins_name`` are recorded relative to
+    the working directory when they lie inside it, so the set names no directory of the
+    machine it was made on.
+    """
+    import datetime as dt
+
+    from granmix.model.coefficients import CoefficientSet, Validity
+
+    s1, s2 = result["surfaces"]
+    fits, sel = result["fits"], result["selected"]
+    fit_rows, fit_bins = fits[fits["role"] == "fit"], sel[sel["role"] == "fit"]
+    validity = Validity(
+        (float(fit_rows["R_d"].min()), float(fit_rows["R_d"].max())),
+        (float(fit_rows["R_rho"].min()), float(fit_rows["R_rho"].max())),
+        (round(float(fit_bins["c_l"].min()), 3), round(float(fit_bins["c_l"].max()), 3)),
+        float("inf"),
+    )
+    grid_name, bins = _relative(grid.source), _relative(bins_name)
+    an = result["analysis"]
+    points = "; ".join(
+        f"(R_d={r.R_d:g}, R_rho={r.R_rho:g}): C_1={r.C_1:.4f}+-{r.C_1_se:.4f}, C_2={r.C_2:.4f}+-{r.C_2_se:.4f}, "
+        f"chi2/dof={r.chi2_dof:.2f}, {r.n} bins" for r in fit_rows.itertuples())
+    widths = "; ".join(
+        f"(R_d={r.R_d:g}, R_rho={r.R_rho:g}): y={r.y_check:.4f}+-{r.y_check_se:.4f} against {r.y_fit:.4f}+-{r.y_fit_se:.4f}"
+        f" (z={r.z:+.1f})" for r in result["widths"].itertuples()) or "none"
+    s1_deg, s2_deg = s1.a.shape[0] - 1, s1.a.shape[1] - 1
+    prov = {
+        "source": f"granmix heap calibration {grid.name} ({grid_name}), bins {bins}",
+        "method": (
+            "Per point: w_l/(gamma_dot d_s) against local c_l in bins along and normal to the fitted free surface "
+            "of the steady flowing layer of bounded heaps (granmix calibrate measure-heap: bins one large diameter "
+            "deep from the surface, from each run's steady start, errors from time blocks), both feeds of a point "
+            f"pooled; bins with solid fraction >= {an['min_solid_fraction']:g} and shear rate >= "
+            f"{an['min_shear_rate']:g} of the run's largest, fitted to (1 - c_l)(C_1 + C_2 c_l) by weighted linear "
+            "least squares, errors scaled by sqrt(chi2/dof) where above 1"
+            + (", diffusion part added back" if an["diffusion_correction"] else "")
+            + f". Surfaces: weighted polynomials of degree {s1_deg} in ln R_d and {s2_deg} in ln R_rho."
+        ),
+        "date": date or dt.date.today().isoformat(),
+        "engine": engine,
+        "scene": f"granmix heap preset {grid.scene} with the grid's overrides ({grid_name})",
+        "notes": (
+            f"Width check at local c_l = {WIDTH_CHECK_C_L:g}, full-width heap against the fit: {widths}. "
+            f"Regenerate: snakemake --configfile {grid_name} --cores 2 && granmix calibrate measure-heap "
+            f"results/{grid.name}/cases/* -o {bins} && granmix calibrate fit-heap {grid_name} {bins} -o {name}.yaml "
+            f"(the fit alone from the committed bins table needs only the last step). Point fits: {points}."
+        ),
+    }
+    return CoefficientSet.polynomial(s1.a, s2.a, prov, validity, name=name)
+
+
+def _relative(path: str | os.PathLike[str]) -> str:
+    """``path`` relative to the working directory when it lies inside it, else as given."""
+    p = str(path)
+    if os.path.isabs(p) and not os.path.relpath(p).startswith(".."):
+        return Path(os.path.relpath(p)).as_posix()
+    return Path(p).as_posix()

@@ -1,0 +1,129 @@
+"""Tests of granmix.studies.calibration.heap and `granmix calibrate fit-heap`.
+
+The bins are synthetic: every case of the shipped heap calibration grid gets bins of
+``y = (1 - c)(C_1 + C_2 c)`` with ``C_1``, ``C_2`` planes in ``(ln R_d, ln R_rho)`` and
+Gaussian noise of the stated error, so the fit has a known truth.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from granmix.core.errors import ConfigError
+from granmix.grids.cases import load_grid
+from granmix.measure.heap_layer import HEAP_TABLE_COLUMNS
+from granmix.model.coefficients import load_coefficients
+from granmix.studies.calibration.heap import analyse_heap_table, assign_roles, width_checks
+from granmix.studies.calibration.runs import write_table
+
+REPO = Path(__file__).resolve().parents[2]
+GRID = REPO / "workflow" / "config" / "heap-calibration.yaml"
+
+
+def truth(R_d: float, R_rho: float) -> tuple[float, float]:
+    """The synthetic coefficients (dimensionless)."""
+    return 0.3 * math.log(R_d) - 0.15 * math.log(R_rho), 0.1 * math.log(R_rho)
+
+
+@pytest.fixture(scope="module")
+def grid():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the grid's soft-contact warnings are the scene's business
+        return load_grid(GRID)
+
+
+def synthetic_bins(grid, rng: np.random.Generator, *, check_shift: float = 0.0, n: int = 24) -> pd.DataFrame:
+    """Bins of every case of ``grid``; the check series' bins shifted by ``check_shift`` in y."""
+    rows = []
+    for series in grid.series:
+        shift = check_shift if series.name == "check-40cm" else 0.0
+        c_feed = series.cases[0].scene["feed"]["c_l"]
+        for case in series.cases:
+            R_d, R_rho = case.params["species.R_d"], case.params["species.R_rho"]
+            C_1, C_2 = truth(R_d, R_rho)
+            # a feed at 0.1 fills the layer at low c_l, one at 0.5 at high c_l
+            for k, c in enumerate(rng.uniform(0.02, 0.3, n) if c_feed < 0.3 else rng.uniform(0.3, 0.8, n)):
+                se = 0.006
+                y = (1 - c) * (C_1 + C_2 * c) + shift + rng.normal(0.0, se)
+                rows.append({"case": case.id, "role": "heap", "R_d": R_d, "R_rho": R_rho, "c_l0": c_feed, "seed": 1,
+                             "t_lo": 2.0, "t_hi": 10.0, "z_d_l": -1.0 - k % 6, "n_blocks": 8, "n_large": 200,
+                             "n_small": 800, "solid_fraction": 0.56, "c_l": c, "c_l_se": 0.003, "shear_rate": 30.0,
+                             "shear_rate_se": 1.0, "w_l": y * 30 * 0.002, "w_l_se": se * 0.06, "dcdz": 0.0, "y": y,
+                             "y_se": se, "y_diffusion": 0.0, "x_lo_m": 0.0, "x_hi_m": 0.05,
+                             "inertial_number": 0.1, "u_m_s": 0.2, "delta_m": 0.012})
+    return pd.DataFrame(rows, columns=list(HEAP_TABLE_COLUMNS))
+
+
+def test_the_heap_fit_recovers_known_surfaces_and_the_width_check_agrees(grid) -> None:
+    table = assign_roles(grid, synthetic_bins(grid, np.random.default_rng(3)))
+    assert set(table.loc[table["R_d"] == 1.25, "role"]) == {"fit"}
+    assert (table["role"] == "check").sum() == 2 * 24  # the two full-width cases
+    result = analyse_heap_table(table)
+    s1, s2 = result["surfaces"]
+    assert s1.a[1, 0] == pytest.approx(0.3, abs=0.02) and s1.a[0, 1] == pytest.approx(-0.15, abs=0.02)
+    assert s2.a[0, 1] == pytest.approx(0.1, abs=0.03)
+    fits = result["fits"]
+    assert len(fits[fits["role"] == "fit"]) == 16 and len(fits[fits["role"] == "check"]) == 2
+    widths = result["widths"]
+    assert list(zip(widths["R_d"], widths["R_rho"])) == [(1.5, 1.0), (1.5, 3.0)]
+    # the same truth at both widths: z is a standard normal draw (|z| <= 2, `agree`, in 95 % of draws)
+    assert (widths["z"].abs() < 3).all(), widths
+    for r in widths.itertuples():  # both widths give the truth at c_l = 0.1 within their errors
+        C_1, C_2 = truth(r.R_d, r.R_rho)
+        assert r.y_fit == pytest.approx(0.9 * (C_1 + 0.1 * C_2), abs=3 * r.y_fit_se)
+
+
+def test_a_full_width_heap_that_segregates_otherwise_fails_the_width_check(grid) -> None:
+    table = assign_roles(grid, synthetic_bins(grid, np.random.default_rng(4), check_shift=0.03))
+    widths = analyse_heap_table(table)["widths"]
+    assert widths["agree"].tolist() == [False, False] and (widths["z"] > 2).all()
+
+
+def test_width_check_without_its_fit_point_is_listed_undecided() -> None:
+    fits = pd.DataFrame([{"role": "check", "R_d": 1.5, "R_rho": 1.0, "C_1": 0.1, "C_1_se": 0.01, "C_2": 0.0,
+                          "C_2_se": 0.05, "cov_12": 0.0}])
+    row = width_checks(fits).iloc[0]
+    assert row["agree"] is None and math.isnan(row["z"])
+    assert row["y_check"] == pytest.approx(0.09) and row["y_check_se"] == pytest.approx(0.9 * math.hypot(0.01, 0.005))
+
+
+def test_fit_heap_writes_a_set_with_provenance_and_the_check_tables(grid, tmp_path: Path, monkeypatch,
+                                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    from granmix.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    write_table(synthetic_bins(grid, np.random.default_rng(5)), tmp_path / "bins.csv")
+    out = tmp_path / "granmix-heap-test.yaml"
+    assert main(["calibrate", "fit-heap", str(GRID), str(tmp_path / "bins.csv"), "-o", str(out), "--report",
+                 str(tmp_path / "report"), "--date", "2026-12-18"]) == 0
+    assert re.search(r"width check: [0-2] of 2 full-width point\(s\) agree within 2 errors", capsys.readouterr().out)
+    cset = load_coefficients(str(out))
+    assert cset.name == "granmix-heap-test"
+    assert cset.validity.R_d == (1.25, 2.5) and cset.validity.R_rho == (1.0, 4.0)
+    assert 0.02 <= cset.validity.c_l[0] < 0.05 and 0.75 < cset.validity.c_l[1] <= 0.8
+    C_1, C_2 = (float(v) for v in cset.evaluate(2.0, 2.0))
+    assert (C_1, C_2) == pytest.approx(truth(2.0, 2.0), abs=0.01)
+    prov = yaml.safe_load(out.read_text())["provenance"]
+    assert "heap calibration heap-calibration" in prov["source"] and "bins.csv" in prov["source"]
+    assert str(tmp_path) not in yaml.safe_dump(prov)  # no directory of the machine
+    assert "Width check" in prov["notes"] and prov["date"] == "2026-12-18"
+    for name in ("fits.csv", "surface-checks.csv", "width-checks.csv"):
+        assert (tmp_path / "report" / name).stat().st_size > 100
+
+
+def test_bins_of_another_grid_and_an_unknown_check_series_are_refused(grid, tmp_path: Path) -> None:
+    bins = synthetic_bins(grid, np.random.default_rng(6))
+    stray = bins.copy()
+    stray.loc[0, "case"] = "0123456789"
+    with pytest.raises(ConfigError, match=r"bins.csv: case '0123456789' is not a case of grid heap-calibration"):
+        assign_roles(grid, stray, source="bins.csv")
+    with pytest.raises(ConfigError, match=r"check series 'check-80cm' is not in the grid; allowed: feed-0.1, feed-0.5"):
+        assign_roles(grid, bins, check_series=["check-80cm"])
