@@ -89,6 +89,19 @@ def feed_region_height(inlet_speed: float, insert_interval: float, d_max: float)
     return max(fall, 3.0 * d_max)
 
 
+def feed_residence_time(inlet_speed: float, height: float) -> float:
+    """Time a particle inserted at the top of the feed region takes to fall through it, s.
+
+    It enters at ``inlet_speed`` (m/s, downward) and falls freely: ``v0 t + g t^2 / 2 =
+    height`` (``height`` in m). A stream inserted every ``insert_interval`` holds about
+    ``t / insert_interval`` events' particles in the region at once.
+
+    >>> round(feed_residence_time(0.0, 0.0049033), 4)
+    0.0316
+    """
+    return (-inlet_speed + math.sqrt(inlet_speed**2 + 2.0 * GRAVITY * height)) / GRAVITY
+
+
 def heap_geometry(
     *,
     width: float,

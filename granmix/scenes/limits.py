@@ -50,9 +50,13 @@ MAX_MASS_RATIO = 135.0
 #: longer a quasi-2D granular layer. (The stability battery ran gaps down to
 #: 1.2 largest diameters without an instability; at 1.05 the feed jams.)
 MIN_GAP_IN_LARGE_DIAMETERS = 2.0
-#: Largest solid fraction one insertion event may fill in the feed region: random
-#: placement with an overlap check fails to place all particles well before 0.3.
-MAX_FEED_REGION_FILL = 0.25
+#: Largest solid fraction the particles of the feed region may fill at an insertion
+#: event, those just inserted and those of earlier events that have not yet fallen out
+#: (:func:`feed_region_fill`): random placement with an overlap check fails to place all
+#: particles well before 0.3. Measured in the 40 cm `paper` heap: every run places its
+#: feed at 0.10 (inlet 0.5 m/s) and the `tiny` heap at 0.17; at 0.23 (inlet 0.1 m/s) and
+#: 0.29 (at rest) LIGGGHTS placed 76 of 80 and 75 of 80 particles within five events.
+MAX_FEED_REGION_FILL = 0.2
 
 #: Reference impact speed of :func:`overlap_scale`, m/s: a particle fed at 0.5 m/s that
 #: falls a few centimetres onto the heap, as in the battery's heaps.
@@ -127,6 +131,28 @@ def impact_overlap(speed: float, t_c: float, restitution: float, mass_ratio: flo
     return speed * t_c * math.sqrt(mass_ratio) / (stiffness * d_min)
 
 
+def feed_region_fill(scene: Mapping[str, Any], d_max: float) -> tuple[float, float]:
+    """Solid fraction of the feed region one insertion event places, and the region's fill.
+
+    The fill counts the particles of every event still inside the region when the next
+    one is placed: the stream holds ``max(1, t_fall / insert_interval)`` events, with
+    ``t_fall`` the time to fall through the region from the inlet speed
+    (:func:`granmix.scenes.geometry.feed_residence_time`). The fraction of one event is
+    ``phi q dt / (feed_length h)`` (``phi`` the feed's packing fraction, ``q`` its volume
+    rate per unit gap in m^2/s, ``dt`` the insertion interval in s, ``feed_length`` and the
+    region's height ``h`` in m); at a steady rate the fill is the solid fraction of a
+    stream through the feed opening, ``phi q / (feed_length v)`` at its mean speed ``v``.
+    Both are dimensionless; ``d_max`` is the largest particle diameter, m.
+    """
+    from granmix.scenes.geometry import feed_region_height, feed_residence_time
+
+    feed, geo = scene["feed"], scene["geometry"]
+    height = feed_region_height(feed["inlet_speed"], feed["insert_interval"], d_max)
+    per_event = feed["packing_fraction"] * feed["q"] * feed["insert_interval"] / (geo["feed_length"] * height)
+    held = max(1.0, feed_residence_time(feed["inlet_speed"], height) / feed["insert_interval"])
+    return per_event, per_event * held
+
+
 def check_scene(scene: Mapping[str, Any], *, source: str) -> None:
     """Checks that involve more than one field; raise :class:`ConfigError` on failure.
 
@@ -137,7 +163,7 @@ def check_scene(scene: Mapping[str, Any], *, source: str) -> None:
     source : str
         File name or label for the message.
     """
-    from granmix.scenes.geometry import feed_region_height, required_height, scene_layout
+    from granmix.scenes.geometry import required_height, scene_layout
 
     check_finite(scene, source=source)  # every comparison below is false for NaN
     sp, geo, feed, con, run = (scene[k] for k in ("species", "geometry", "feed", "contacts", "run"))
@@ -158,17 +184,14 @@ def check_scene(scene: Mapping[str, Any], *, source: str) -> None:
             f"{source}: geometry.feed_length = {geo['feed_length']!r} m: must lie between three largest diameters "
             f"({3.0 * d_max:.4g} m) and half the heap width ({0.5 * geo['width']:.4g} m)"
         )
-    feed_height = feed_region_height(feed["inlet_speed"], feed["insert_interval"], d_max)
-    solid_rate = feed["packing_fraction"] * feed["q"] * geo["gap"]
-    per_event = solid_rate * feed["insert_interval"]
-    region = geo["feed_length"] * geo["gap"] * feed_height
-    if per_event > MAX_FEED_REGION_FILL * region:
-        fill = per_event / region
+    per_event, fill = feed_region_fill(scene, d_max)
+    if fill > MAX_FEED_REGION_FILL:
         raise ConfigError(
-            f"{source}: the feed region cannot take feed.q = {feed['q']!r} m^2/s: one insertion event of "
-            f"{per_event:.4g} m^3 of solid would fill {fill:.0%} of the {region:.4g} m^3 region, and at most "
-            f"{MAX_FEED_REGION_FILL:.0%} can be placed without overlaps; lengthen geometry.feed_length, "
-            "raise feed.inlet_speed or shorten feed.insert_interval"
+            f"{source}: the feed region cannot take feed.q = {feed['q']!r} m^2/s at feed.inlet_speed = "
+            f"{feed['inlet_speed']!r} m/s: one insertion event places {per_event:.0%} of the region's volume in "
+            f"solid, and with the earlier events' particles still falling through it the region would be "
+            f"{fill:.0%} full, where at most {MAX_FEED_REGION_FILL:.0%} can be placed without overlaps; lengthen "
+            "geometry.feed_length or raise feed.inlet_speed"
         )
     layout = scene_layout(scene, d_max)
     if geo["height"] is not None and geo["height"] < required_height(layout):

@@ -95,3 +95,26 @@ def test_the_feed_height_does_not_depend_on_the_duration() -> None:
     # a longer drop height lifts every stage by the difference
     high = derive(load_scene("paper", {"run": {"duration": 10}, "feed": {"drop_height": 0.1}}))["feed_stages"]
     assert [h["z_lo"] - a["z_lo"] for h, a in zip(high, short)] == pytest.approx([0.07] * len(short))
+
+
+def test_the_feed_regions_fill_counts_the_particles_still_falling_through_it() -> None:
+    """Released at rest, a particle needs sqrt(2 h / g) to leave the region, so the region
+    holds that many intervals' particles; fed fast enough to clear it in one interval, it
+    holds one event's; the steady fill is the stream's solid fraction phi q / (L v)."""
+    from granmix.scenes.geometry import feed_residence_time
+    from granmix.scenes.limits import feed_region_fill
+
+    scene = load_scene("paper")
+    feed, geo = scene["feed"], scene["geometry"]
+    d_max = scene["species"]["d_s"] * scene["species"]["R_d"]
+    at_rest = {**scene, "feed": {**feed, "inlet_speed": 0.0}}
+    h = feed_region_height(0.0, feed["insert_interval"], d_max)
+    assert feed_residence_time(0.0, h) == pytest.approx(math.sqrt(2 * h / GRAVITY))
+    per_event, fill = feed_region_fill(at_rest, d_max)
+    assert per_event == pytest.approx(feed["packing_fraction"] * feed["q"] * feed["insert_interval"] / (geo["feed_length"] * h))
+    assert fill == pytest.approx(per_event * math.sqrt(2 * h / GRAVITY) / feed["insert_interval"])
+    # the mean speed through the region is h / t: the fill is the stream's solid fraction there
+    assert fill == pytest.approx(feed["packing_fraction"] * feed["q"] / (geo["feed_length"] * h / math.sqrt(2 * h / GRAVITY)))
+    fast = {**scene, "feed": {**feed, "inlet_speed": 2.0}}
+    per_event, fill = feed_region_fill(fast, d_max)
+    assert fill == pytest.approx(per_event)  # the region is one interval's fall tall: cleared in one interval

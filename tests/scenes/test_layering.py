@@ -52,7 +52,9 @@ BAD = [
     ({"contacts": {"t_c": -0.001}}, "contacts.t_c = -0.001", "> 0"),
     ({"run": {"steps_per_collision": MIN_STEPS_PER_COLLISION - 1}}, f"run.steps_per_collision = {MIN_STEPS_PER_COLLISION - 1}", f">= {MIN_STEPS_PER_COLLISION}"),
     ({"geometry": {"gap": 0.005}, "species": {"R_d": 2}}, "geometry.gap = 0.005", "at least 2 largest diameters = 0.008"),
-    ({"feed": {"q": 0.05}}, "feed region cannot take feed.q = 0.05", "at most 25%"),
+    ({"feed": {"q": 0.05}}, "feed region cannot take feed.q = 0.05", "at most 20%"),
+    # released at rest, the earlier events' particles are still in the region at the next one
+    ({"feed": {"inlet_speed": 0.0}}, "at feed.inlet_speed = 0.0 m/s", "still falling through it"),
     ({"specie": {"R_d": 2}}, "unknown key(s) 'specie' at top level", "allowed keys are"),
     ({"species": {"Rd": 2}}, "unknown key(s) 'Rd' at species", "R_d"),
     ({"species": {"R_d": "big"}}, "species.R_d = 'big'", "type number"),

@@ -5,9 +5,14 @@
 #
 #   baseline      granmix's defaults
 #   drop-0.15     feed.drop_height 0.15 m instead of 0.03 m above the expected surface
-#   inlet-0       feed.inlet_speed 0 m/s: particles released at rest instead of at 0.5 m/s
+#   rolling-0.02  contacts.rolling_friction 0.02 instead of 0: the screen's first-ranked factor
+#                 (main effect +0.006 +- 0.005 at R_rho 2, +0.008 +- 0.004 at R_rho 3)
+#   wall-0.25     contacts.friction_wall 0.25 instead of 0.5: the one screened factor that
+#                 leans to sinking at both points (-0.005 +- 0.005, -0.006 +- 0.004)
 #
-# The chute screen's first factors join as further series once the screen has ranked them.
+# The inlet speed has no series: below about 0.4 m/s the feed region cannot place the study's
+# feed rate (docs/fidelity.md, "The inlet speed"), so its range only moves the impact speed
+# between 0.92 and 0.77 m/s, and drop-0.15 varies that more (to 1.79 m/s).
 #
 # The runs do not stop themselves (run.stop_when): a stop decides a class, and this grid
 # measures the size of each factor's effect, which needs every run's full 16 s window.
@@ -34,8 +39,13 @@ series:
     product:
       species.R_d: [1.5]
       species.R_rho: [1, 2, 3]
-  - name: inlet-0
-    overrides: {feed: {inlet_speed: 0.0}}
+  - name: rolling-0.02
+    overrides: {contacts: {rolling_friction: 0.02}}
+    product:
+      species.R_d: [1.5]
+      species.R_rho: [1, 2, 3]
+  - name: wall-0.25
+    overrides: {contacts: {friction_wall: 0.25}}
     product:
       species.R_d: [1.5]
       species.R_rho: [1, 2, 3]
