@@ -15,11 +15,13 @@ def _validate(args: argparse.Namespace) -> int:
     from granmix.model.coefficients import SHIPPED_DIR
 
     sets = args.coefficients or sorted(q.stem for q in SHIPPED_DIR.glob("*.yaml"))
-    if not args.run_dirs and not args.previous:
+    if not args.run_dirs and not args.previous and not args.accuracy:
         from granmix.core.errors import ConfigError
 
-        raise ConfigError("validate: nothing to predict; give analysed heap run directories and/or --previous CASES_CSV")
-    table = validate_runs(args.run_dirs, sets, args.previous, args.profile or ["linear"])
+        raise ConfigError("validate: nothing to predict; give analysed heap run directories, --previous CASES_CSV "
+                          "and/or --accuracy STUDY_YAML ACCURACY_CSV")
+    table = validate_runs(args.run_dirs, sets, args.previous, args.profile or ["linear"],
+                          accuracy=[tuple(pair) for pair in args.accuracy or []])
     paths = write_validation(table, args.output)
     for _, r in rms_by_set(table).iterrows():
         print(f"{r['model']}: RMS(model - DEM) xbar_l = {r['rms']:.4f} over {r['cases']} case(s), "
@@ -36,6 +38,10 @@ def register(subparsers: Any) -> None:
                     "depth its analysis measured, for each coefficient set; write OUT/cases.csv, OUT/rms.csv and "
                     "OUT/validation.png (docs/validation.md).")
     p.add_argument("run_dirs", nargs="*", metavar="RUN_DIR", help="analysed heap run directories (others are named and left out)")
+    p.add_argument("--accuracy", nargs=2, action="append", metavar=("STUDY_YAML", "ACCURACY_CSV"),
+                   help="an accuracy study and its committed table (e.g. workflow/config/accuracy.yaml "
+                        "docs/accuracy/accuracy.csv): each run at its longest analysed duration joins as a case, "
+                        "with the model's own flowing-layer depth (repeatable)")
     p.add_argument("--previous", metavar="CASES_CSV", help="an earlier cases.csv: its cases are predicted again beside "
                    "the run directories' (a run directory of the same case wins); may be the output's own")
     from granmix.model.coefficients import SHIPPED_DIR

@@ -149,7 +149,9 @@ def crossings_table(table: "pd.DataFrame", coefficient_sets: dict[str, Any], *, 
         part = table[(table["R_d"] == row["R_d"]) & (table["c_l"] == row["c_l"]) & (table["width_m"] == row["width_m"])]
         for name, g in part.groupby("model", sort=True):
             kind = str(g["profile"].iloc[0])
-            decay = float(np.nanmean(g["decay"])) if kind == "exponential" else float("nan")
+            decays = g["decay"].to_numpy(float)
+            finite = decays[np.isfinite(decays)]  # cases without their speeds have none
+            decay = float(finite.mean()) if kind == "exponential" and finite.size else float("nan")
             if kind == "exponential" and not math.isfinite(decay):
                 continue
             cs = coefficient_sets[str(g["coefficients"].iloc[0])]

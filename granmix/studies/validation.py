@@ -104,14 +104,65 @@ def previous_cases(path: str | Path) -> list[dict[str, Any]]:
     return list(out.values())
 
 
+#: Columns :func:`accuracy_cases` needs of an accuracy study's table.
+_ACCURACY_COLUMNS: tuple[str, ...] = ("run", "heap", "duration_s", "xbar_l", "uncertainty", "class")
+
+
+def accuracy_cases(study_file: str | Path, table_file: str | Path) -> list[dict[str, Any]]:
+    """The DEM side of every run of an accuracy study's committed table (``docs/accuracy``).
+
+    The accuracy study analyses each run at several end times; a case is a run at its
+    longest analysed one, with the study's resolved scene (its size, feed and heap) from
+    ``study_file``. The table carries no flowing-layer depth, so these cases are predicted
+    with the model's own (``delta_source`` says so). Runs the study made below the scene
+    limits (``study_only``, e.g. ``N = 10``) and rows without an ``xbar_l`` are left out.
+
+    Raises
+    ------
+    ConfigError
+        When the table cannot be read, lacks a column, or names a run the study does not have.
+    """
+    import math
+
+    from granmix.core.ids import case_id
+    from granmix.studies.accuracy.study import load_study
+
+    study = load_study(study_file)
+    table = read_csv_table(table_file, _ACCURACY_COLUMNS, what="accuracy table",
+                           writer="an accuracy.csv `granmix accuracy report` wrote")
+    out = []
+    for run_name, rows in table[table["xbar_l"].notna()].groupby("run", sort=False):
+        try:
+            spec = study.run(str(run_name))
+        except ConfigError as err:
+            raise ConfigError(f"{table_file}: run {run_name!r} in column run: {err}") from None
+        if spec.study_only:
+            continue
+        r = rows.loc[rows["duration_s"].idxmax()]
+        sp, geo, feed = spec.scene["species"], spec.scene["geometry"], spec.scene["feed"]
+        se = float(r["uncertainty"])
+        out.append({"case": case_id(spec.scene), "scene": str(r["heap"]), "R_d": float(sp["R_d"]),
+                    "R_rho": float(sp["R_rho"]), "c_l": float(feed["c_l"]), "width_m": float(geo["width"]),
+                    "duration_s": float(r["duration_s"]), "xbar_l_dem": float(r["xbar_l"]),
+                    "xbar_l_dem_se": se if math.isfinite(se) else float("nan"),
+                    "dem_class": "" if not isinstance(r["class"], str) else r["class"],
+                    "d_s_m": float(sp["d_s"]), "q_m2_s": float(feed["q"]), "delta_measured": None,
+                    "surface_speed_m_s": float("nan"), "threshold_m_s": float("nan"),
+                    "run_dir": f"{Path(table_file).as_posix()}: run {run_name} at {float(r['duration_s']):g} s (gone)"})
+    return out
+
+
 def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str],
-                  previous: str | Path | None = None, profiles: Sequence[str] = ("linear",)) -> "pd.DataFrame":
+                  previous: str | Path | None = None, profiles: Sequence[str] = ("linear",),
+                  accuracy: Sequence[tuple[str | Path, str | Path]] = ()) -> "pd.DataFrame":
     """One row per analysed heap run, coefficient set and speed profile (columns :data:`COLUMNS`).
 
     ``previous`` is an earlier ``cases.csv``: its cases join the table (predicted
     afresh) unless a run directory given holds the same case, which then wins.
     ``profiles`` are names of :data:`PROFILES`; an exponential prediction needs the
     run's surface speed and threshold (a case without them gets NaN, said on stderr).
+    ``accuracy`` holds pairs (study file, its committed table): their runs join as cases
+    (:func:`accuracy_cases`) unless a run directory or the earlier table has the case.
 
     Raises
     ------
@@ -137,7 +188,8 @@ def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str
             continue
         seen.add(c["case"])
         dem.append(c)
-    for c in previous_cases(previous) if previous is not None else []:
+    earlier = previous_cases(previous) if previous is not None else []
+    for c in earlier + [c for study, table in accuracy for c in accuracy_cases(study, table)]:
         if c["case"] not in seen:
             seen.add(c["case"])
             dem.append(c)

@@ -91,3 +91,53 @@ def test_an_earlier_table_must_hold_what_a_prediction_needs(tmp_path: Path) -> N
         previous_cases(tmp_path / "cases.csv")
     with pytest.raises(ConfigError, match="profile 'cubic'; allowed: linear, exponential"):
         validate_runs([], ["granmix-chute-v2"], profiles=["cubic"])
+
+
+REPO = Path(__file__).resolve().parents[2]
+ACCURACY = (REPO / "workflow" / "config" / "accuracy.yaml", REPO / "docs" / "accuracy" / "accuracy.csv")
+
+
+def test_the_accuracy_study_joins_as_one_case_per_run_at_its_longest_duration() -> None:
+    """Every run of the committed accuracy table that the scene limits allow, at its last
+    analysed end time, with its scene's size and feed; the N = 10 runs (below the limits,
+    study only) stay out."""
+    from granmix.studies.accuracy.study import load_study
+    from granmix.studies.validation import accuracy_cases
+
+    study = load_study(ACCURACY[0])
+    table = pd.read_csv(ACCURACY[1])
+    cases = accuracy_cases(*ACCURACY)
+    runs = {c["run_dir"].split(": run ")[1].split(" at ")[0]: c for c in cases}
+    allowed = {r.id for r in study.runs if not r.study_only} & set(table.loc[table["xbar_l"].notna(), "run"])
+    assert set(runs) == allowed and not any("-N10-" in r for r in runs)
+    assert len({c["case"] for c in cases}) == len(cases)
+    rising = runs["Rd1.5-Rrho1-c0.1-N20-W0.1"]
+    last = table[table["run"] == "Rd1.5-Rrho1-c0.1-N20-W0.1"].sort_values("duration_s").iloc[-1]
+    assert (rising["duration_s"], rising["xbar_l_dem"], rising["xbar_l_dem_se"]) == \
+        (last["duration_s"], last["xbar_l"], last["uncertainty"])
+    assert (rising["R_rho"], rising["c_l"], rising["width_m"], rising["d_s_m"]) == (1.0, 0.1, 0.1, 0.002)
+    assert runs["Rd1.5-Rrho2-c0.6-N20-W0.4"]["width_m"] == 0.4  # the study's 40 cm heap
+
+
+def test_accuracy_cases_are_predicted_with_the_models_own_depth(tmp_path: Path) -> None:
+    from granmix.scenes.heap import FLOW_LAYER_DEPTH_D_L
+
+    table = validate_runs([], ["granmix-chute-v2"], accuracy=[ACCURACY])
+    assert len(table) > 10 and set(table["delta_source"]) == {f"{FLOW_LAYER_DEPTH_D_L:g} d_l"}
+    assert np.allclose(table["delta_m"], FLOW_LAYER_DEPTH_D_L * table["R_d"] * table["d_s_m"])
+    assert table["xbar_l_model"].notna().all()
+
+
+def test_an_accuracy_table_of_another_study_is_refused(tmp_path: Path) -> None:
+    from granmix.core.errors import ConfigError
+    from granmix.studies.validation import accuracy_cases
+
+    other = tmp_path / "accuracy.csv"
+    text = ACCURACY[1].read_text()
+    other.write_text(text.replace("Rd1.5-Rrho1-c0.1-N20-W0.1", "Rd9-Rrho1-c0.1-N20-W0.1"))
+    with pytest.raises(ConfigError, match=r"accuracy.csv: run 'Rd9-Rrho1-c0.1-N20-W0.1' in column run: .* has no run"):
+        accuracy_cases(ACCURACY[0], other)
+    short = tmp_path / "short.csv"
+    short.write_text("run,heap\nx,demo\n")
+    with pytest.raises(ConfigError, match=r"short.csv: column\(s\) \['duration_s', 'xbar_l', 'uncertainty', 'class'\] missing"):
+        accuracy_cases(ACCURACY[0], short)
