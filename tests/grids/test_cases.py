@@ -296,3 +296,24 @@ def test_the_heap_calibration_grid_covers_4x4_points_at_two_feeds_and_checks_its
     assert all(c.get("run.retire") == {"interval": 1, "depth": 4, "skin": 2} for c in g.cases.values())
     _, totals = plan_grid(g, list(g.series))
     assert totals["as configured"] < 15 < totals["plain"]  # within the study's 30 core-hours, the map besides
+
+
+def test_the_40cm_map_grid_is_the_paper_grids_two_rows_bracketing_the_measured_crossing() -> None:
+    """workflow/config/map40.yaml: the paper grid's R_d = 1.5 and 2 rows at c_l = 0.1, a point
+    added between the two that bracket the 40 cm DEM crossing at R_d = 1.5, every case
+    retiring and stopping itself."""
+    from granmix.grids.plan import plan_grid
+
+    g = load_grid(CONFIGS / "map40.yaml")
+    paper = load_grid(CONFIGS / "paper.yaml").series_named("feed-0.1")
+    rows = {rd: sorted(c.get("species.R_rho") for c in paper.cases if c.get("species.R_d") == rd) for rd in (1.5, 2)}
+    mine = {rd: sorted(c.get("species.R_rho") for c in g.cases.values() if c.get("species.R_d") == rd) for rd in (1.5, 2)}
+    assert mine[2] == rows[2] and sorted(set(mine[1.5]) - set(rows[1.5])) == [2.6] and set(rows[1.5]) <= set(mine[1.5])
+    crossings = (REPO / "docs" / "validation" / "crossings.csv").read_text().splitlines()
+    dem = next(line.split(",") for line in crossings[1:] if line.startswith("1.5,0.1,0.4,"))
+    lo, hi = float(dem[4]), float(dem[5])
+    assert 2.36 < lo and hi < 3  # the paper row alone brackets the crossing only to 2.36 ... 3
+    assert all(c.get("geometry.width") == 0.4 and c.get("feed.c_l") == 0.1 for c in g.cases.values())
+    assert all(c.get("run.retire") and c.get("run.stop_when") for c in g.cases.values())
+    _, totals = plan_grid(g, list(g.series))
+    assert totals["as configured"] < 12  # at most; a self-stopping case costs less
