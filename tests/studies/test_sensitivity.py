@@ -174,7 +174,7 @@ def test_the_confirmation_grid_is_the_anchors_in_the_40_cm_heap_one_series_per_l
     from granmix.grids.cases import load_grid
 
     grid = load_grid("workflow/config/fidelity-heap.yaml")
-    assert [s.name for s in grid.series][:3] == ["baseline", "drop-0.15", "inlet-0"]
+    assert [s.name for s in grid.series] == ["baseline", "drop-0.15", "rolling-0.02", "wall-0.25"]
     for s in grid.series:
         assert sorted(c.get("species.R_rho") for c in s.cases) == [1, 2, 3]
         for c in s.cases:
@@ -182,7 +182,16 @@ def test_the_confirmation_grid_is_the_anchors_in_the_40_cm_heap_one_series_per_l
                 (0.4, 1.5, 0.1, 16)
             assert c.get("run.retire") == {"interval": 1, "depth": 4, "skin": 2}
     assert {c.get("feed.drop_height") for c in grid.series_named("drop-0.15").cases} == {0.15}
-    assert {c.get("feed.inlet_speed") for c in grid.series_named("inlet-0").cases} == {0.0}
+    assert {c.get("contacts.rolling_friction") for c in grid.series_named("rolling-0.02").cases} == {0.02}
+    assert {c.get("contacts.friction_wall") for c in grid.series_named("wall-0.25").cases} == {0.25}
+    # every series but its own factor is the baseline: the same scene fields elsewhere
+    base = {c.get("species.R_rho"): c.scene for c in grid.series_named("baseline").cases}
+    for name, (part, key) in {"drop-0.15": ("feed", "drop_height"), "rolling-0.02": ("contacts", "rolling_friction"),
+                              "wall-0.25": ("contacts", "friction_wall")}.items():
+        for c in grid.series_named(name).cases:
+            other = {k: dict(v) if isinstance(v, dict) else v for k, v in c.scene.items()}
+            other[part] = {**other[part], key: base[c.get("species.R_rho")][part][key]}
+            assert other == base[c.get("species.R_rho")], name
 
 
 def test_a_point_whose_design_is_incomplete_is_reported_without_effects(tmp_path):
