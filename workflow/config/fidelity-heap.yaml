@@ -10,9 +10,10 @@
 #   wall-0.25     contacts.friction_wall 0.25 instead of 0.5: the one screened factor that
 #                 leans to sinking at both points (-0.005 +- 0.005, -0.006 +- 0.004)
 #
-# The inlet speed has no series: below about 0.4 m/s the feed region cannot place the study's
-# feed rate (docs/fidelity.md, "The inlet speed"), so its range only moves the impact speed
-# between 0.92 and 0.77 m/s, and drop-0.15 varies that more (to 1.79 m/s).
+# The inlet speed has no series: at rest and at 0.1 m/s the feed region could not place the
+# study's feed rate, and the scene check now refuses inlet speeds below about 0.16 m/s
+# (docs/fidelity.md, "The inlet speed"); over the speeds it admits the impact speed only
+# moves between 0.78 and 0.92 m/s, and drop-0.15 varies it more (to 1.79 m/s).
 #
 # The runs do not stop themselves (run.stop_when): a stop decides a class, and this grid
 # measures the size of each factor's effect, which needs every run's full 16 s window.
