@@ -11,6 +11,7 @@ the calibrated range only, with its provenance.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -105,6 +106,18 @@ def sanity_checks(fits: "pd.DataFrame", s1: Surface, s2: Surface) -> list[dict[s
     return out
 
 
+def relative_to_cwd(path: str | os.PathLike[str]) -> str:
+    """``path`` relative to the working directory when it is absolute and inside it, else as given.
+
+    A coefficient set's provenance names its inputs this way, so it names no directory of
+    the machine it was made on.
+    """
+    p = os.fspath(path)
+    if os.path.isabs(p) and not os.path.relpath(p).startswith(".."):
+        return Path(os.path.relpath(p)).as_posix()
+    return p
+
+
 def build_set(cfg: Mapping[str, Any], result: Mapping[str, Any], *, config_name: str, costs: "pd.DataFrame | None" = None,
               date: str | None = None, engine: str = "LIGGGHTS-PUBLIC 3.8.0 (Debian package liggghts, Open MPI)") -> Any:
     """The coefficient set (:class:`granmix.model.coefficients.CoefficientSet`) with its provenance.
@@ -115,10 +128,8 @@ def build_set(cfg: Mapping[str, Any], result: Mapping[str, Any], *, config_name:
     it, so that a set carries no directory of the machine it was made on.
     """
     import datetime as dt
-    import os
 
-    if os.path.isabs(config_name) and not os.path.relpath(config_name).startswith(".."):
-        config_name = Path(os.path.relpath(config_name)).as_posix()
+    config_name = relative_to_cwd(config_name)
 
     from granmix.scenes.chute import load_chute
     from granmix.model.coefficients import CoefficientSet, Validity

@@ -19,9 +19,7 @@ half the source study's width and that choice has to be shown harmless.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from granmix.core.errors import ConfigError
@@ -133,6 +131,7 @@ def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_n
     import datetime as dt
 
     from granmix.model.coefficients import CoefficientSet, Validity
+    from granmix.studies.calibration.build import relative_to_cwd
 
     s1, s2 = result["surfaces"]
     fits, sel = result["fits"], result["selected"]
@@ -143,7 +142,7 @@ def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_n
         (round(float(fit_bins["c_l"].min()), 3), round(float(fit_bins["c_l"].max()), 3)),
         float("inf"),
     )
-    grid_name, bins = _relative(grid.source), _relative(bins_name)
+    grid_name, bins = relative_to_cwd(grid.source), relative_to_cwd(bins_name)
     an = result["analysis"]
     points = "; ".join(
         f"(R_d={r.R_d:g}, R_rho={r.R_rho:g}): C_1={r.C_1:.4f}+-{r.C_1_se:.4f}, C_2={r.C_2:.4f}+-{r.C_2_se:.4f}, "
@@ -176,10 +175,3 @@ def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_n
     }
     return CoefficientSet.polynomial(s1.a, s2.a, prov, validity, name=name)
 
-
-def _relative(path: str | os.PathLike[str]) -> str:
-    """``path`` relative to the working directory when it lies inside it, else as given."""
-    p = str(path)
-    if os.path.isabs(p) and not os.path.relpath(p).startswith(".."):
-        return Path(os.path.relpath(p)).as_posix()
-    return Path(p).as_posix()
