@@ -148,11 +148,25 @@ def _fit_heap(args: argparse.Namespace) -> int:
         write_table(result["fits"], out / "fits.csv")
         write_table(result["checks"], out / "surface-checks.csv")
         write_table(result["widths"], out / "width-checks.csv")
+    chute_note = ""
+    if args.chute:
+        from granmix.studies.calibration.compare import compare_with_chute
+        from granmix.studies.calibration.config import load_calibration
+
+        config, bins = args.chute
+        comparison = compare_with_chute(result, load_calibration(config), read_table(bins), source=bins)
+        if args.report:
+            write_table(comparison["points"], out / "chute-points.csv")
+            write_table(comparison["inertial"], out / "chute-inertial.csv")
+        points = comparison["points"]
+        chute_note = (f"; against the chute ({bins}): {int(points['agree'].sum())} of {len(points)} point(s) agree "
+                      f"within 2 errors at local c_l {points['c_l'].iloc[0]:g}" if len(points) else
+                      f"; against the chute ({bins}): no point fitted in both")
     widths = result["widths"]
     agree = int(widths["agree"].eq(True).sum()) if len(widths) else 0
     print(f"{args.output}: coefficient set {cset.name!r} from {int((result['fits']['role'] == 'fit').sum())} heap "
           f"points, valid for {cset.validity.describe()}; width check: {agree} of {len(widths)} full-width "
-          f"point(s) agree within 2 errors")
+          f"point(s) agree within 2 errors{chute_note}")
     return 0
 
 
@@ -212,6 +226,11 @@ def register(subparsers: Any) -> None:
     q.add_argument("--degree-R-rho", type=int, default=1, help="highest power of ln R_rho in the surfaces (default 1)")
     q.add_argument("--report", metavar="DIR", default=None,
                    help="also write fits.csv, surface-checks.csv and width-checks.csv to this directory")
+    q.add_argument("--chute", nargs=2, metavar=("CONFIG", "BINS"), default=None,
+                   help="compare with a chute calibration: its YAML and its bins table (e.g. workflow/config/"
+                        "calibration.yaml granmix/data/coefficients/granmix-chute-v2.bins.csv); with --report also "
+                        "writes chute-points.csv (both fits at local c_l 0.1) and chute-inertial.csv (residuals "
+                        "from the chute's fit by inertial number)")
     q.add_argument("--date", default=None, help="provenance date (default: today)")
     q.set_defaults(func=_fit_heap)
 

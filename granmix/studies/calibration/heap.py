@@ -97,10 +97,11 @@ def width_checks(fits: "pd.DataFrame", c_l: float = WIDTH_CHECK_C_L) -> "pd.Data
     """
     import pandas as pd
 
+    from granmix.studies.calibration.compare import point_y
+
     def y_at(r: Any) -> tuple[float, float]:
-        y = (1 - c_l) * (r["C_1"] + r["C_2"] * c_l)
-        var = r["C_1_se"] ** 2 + (c_l * r["C_2_se"]) ** 2 + 2 * c_l * r["cov_12"]
-        return float(y), float((1 - c_l) * math.sqrt(max(var, 0.0)))
+        y, se = point_y(r, c_l)
+        return float(y), float(se)
 
     base = {(r["R_d"], r["R_rho"]): r for _, r in fits[fits["role"] == "fit"].iterrows()}
     rows = []
