@@ -44,6 +44,10 @@ def register(subparsers: Any) -> None:
                                     "the region outside the set's calibration is marked.")
     add_coefficients_option(f, figure=True)
     _plane_options(f)
+    f.add_argument("--dem-crossings", metavar="CROSSINGS_CSV", default=None,
+                   help="mark the DEM's crossings from rising to sinking (crossings.csv of `granmix validate`) "
+                        "with their 2-se intervals; where the model predicts the DEM, each lies on the "
+                        "c_l,eq curve of its feed")
     _outputs(f)
     f.set_defaults(func=_equilibrium_map)
 
@@ -110,6 +114,14 @@ def _save(ax: Any, outputs: list[str], suffix: str = "") -> int:
 # ----------------------------------------------------------------------------- equilibrium map
 
 
+def _dem_crossings(path: str) -> Any:
+    """The DEM crossings table of `granmix validate`, its columns checked (naming the file)."""
+    from granmix.core.io import read_csv_table
+
+    columns = ("R_d", "c_l", "width_m", "R_rho_dem", "R_rho_dem_lo", "R_rho_dem_hi")
+    return read_csv_table(path, columns, what="DEM crossings table", writer="a crossings.csv of `granmix validate`")
+
+
 def _equilibrium_map(args: argparse.Namespace) -> int:
     from granmix.cli.model import print_notes, with_notes
 
@@ -118,11 +130,12 @@ def _equilibrium_map(args: argparse.Namespace) -> int:
 
     cs = load_coefficients_option(args.coefficients, figure=True)
     rr, rd = _rng(args.R_rho_range), _rng(args.R_d_range)
+    dem = _dem_crossings(args.dem_crossings) if args.dem_crossings else None
     notes: list[str] = []
     if cs is None:
         ax = plots.equilibrium_map(None, R_rho_range=rr, R_d_range=rd)
     else:
-        ax, notes = with_notes(lambda: plots.equilibrium_map(cs, R_rho_range=rr, R_d_range=rd))
+        ax, notes = with_notes(lambda: plots.equilibrium_map(cs, R_rho_range=rr, R_d_range=rd, dem_crossings=dem))
     _save(ax, args.output)
     print_notes(notes)
     return 0

@@ -108,6 +108,7 @@ def equilibrium_map(
     R_d_range: tuple[float, float] | None = None,
     levels: Sequence[float] = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9),
     n: int = 241,
+    dem_crossings: Any = None,
 ) -> Axes:
     """Draw the equilibrium map: iso-``c_l,eq`` curves, uni-directional regions shaded.
 
@@ -127,6 +128,10 @@ def equilibrium_map(
         ``c_l,eq`` values of the iso-curves, in ``(0, 1)``.
     n : int
         Evaluation points per axis.
+    dem_crossings : pandas.DataFrame, optional
+        DEM crossings (``crossings.csv`` of ``granmix validate``) to mark on the map
+        (:func:`granmix.figures.validation.draw_dem_crossings`): where the model predicts
+        the DEM, each lies on the ``c_l,eq`` curve of its feed.
 
     Returns
     -------
@@ -188,6 +193,10 @@ def equilibrium_map(
         ax.contour(RR, RD, mass, levels=[cap], colors=GREY, linewidths=0.9, linestyles=":")
         handles.append(Patch(facecolor="none", edgecolor=GREY, hatch=HATCH,
                              label=rf"not calibrated ($R_\rho R_d^3 > {cap:g}$)"))
+    if dem_crossings is not None and len(dem_crossings):
+        from granmix.figures.validation import draw_dem_crossings
+
+        handles += draw_dem_crossings(ax, dem_crossings)
     ax.set_title(rf"equilibrium concentration $c_{{l,eq}}$ ({coefficients.name})")
     legend_below(ax, handles)
     return ax

@@ -47,3 +47,38 @@ def validation_scatter(table: Any, ax: Any = None, title: str | None = None) -> 
     ax.set_title(title or "continuum model against the DEM heaps", fontsize=10)
     legend_below(ax, ncol=1)
     return ax
+
+
+def draw_dem_crossings(ax: Any, crossings: Any) -> list[Any]:
+    """Mark the DEM's crossings from rising to sinking on an equilibrium map; returns legend handles.
+
+    ``crossings`` has the columns of ``crossings.csv`` (:mod:`granmix.studies.crossings`:
+    ``R_d, c_l, width_m, R_rho_dem, R_rho_dem_lo, R_rho_dem_hi``; the rows of one DEM row
+    repeated per model count once). A crossing at feed ``c_l`` is where the map's
+    ``c_l,eq = c_l`` curve should pass if the model predicted the DEM: one marker per
+    crossing at ``(R_rho_dem, R_d)`` with its 2-se interval as a horizontal bar (a side
+    left open where the interval is), colour by ``c_l``, marker shape by heap width, the
+    widths set a little apart in ``R_d`` so that they do not hide each other.
+    """
+    import numpy as np
+    from matplotlib.lines import Line2D
+
+    dem = crossings.drop_duplicates(["R_d", "c_l", "width_m"])
+    dem = dem[np.isfinite(dem["R_rho_dem"].to_numpy(dtype=float))]
+    feeds = sorted(dem["c_l"].unique())
+    widths = sorted(dem["width_m"].unique())
+    step = 0.025 * float(np.diff(ax.get_ylim())[0])
+    handles: list[Any] = []
+    for r in dem.itertuples():
+        i, j = feeds.index(r.c_l), widths.index(r.width_m)
+        mid = float(r.R_rho_dem)
+        lo = mid - float(r.R_rho_dem_lo) if np.isfinite(r.R_rho_dem_lo) else 0.0
+        hi = float(r.R_rho_dem_hi) - mid if np.isfinite(r.R_rho_dem_hi) else 0.0
+        y = float(r.R_d) + (j - (len(widths) - 1) / 2) * step
+        ax.errorbar([mid], [y], xerr=[[lo], [hi]], fmt=marker(j), color=colour(i), ms=6, capsize=2, lw=1.2,
+                    mec="k", mew=0.6, zorder=5)
+    for i, c in enumerate(feeds):
+        handles.append(Line2D([], [], color=colour(i), lw=1.2, label=rf"DEM crossing, feed $c_l = {c:g}$ (bar: 2 se)"))
+    for j, w in enumerate(widths):
+        handles.append(Line2D([], [], color="k", ls="none", marker=marker(j), mfc="none", label=f"{100 * w:g} cm heap"))
+    return handles

@@ -54,6 +54,40 @@ def test_equilibrium_map_hatches_beyond_the_calibrated_mass_ratio():
     assert not any("not calibrated" in t for t in _legend_texts(plots.equilibrium_map(synthetic())))
 
 
+def test_equilibrium_map_marks_the_dem_crossings_with_their_intervals(tmp_path):
+    import pandas as pd
+
+    rows = [  # one DEM row repeated per model counts once; an open side draws no bar there
+        {"R_d": 1.5, "c_l": 0.1, "width_m": 0.4, "R_rho_dem": 2.5, "R_rho_dem_lo": 2.4, "R_rho_dem_hi": 2.7, "model": "a"},
+        {"R_d": 1.5, "c_l": 0.1, "width_m": 0.4, "R_rho_dem": 2.5, "R_rho_dem_lo": 2.4, "R_rho_dem_hi": 2.7, "model": "b"},
+        {"R_d": 2.0, "c_l": 0.5, "width_m": 0.2, "R_rho_dem": 3.0, "R_rho_dem_lo": float("nan"), "R_rho_dem_hi": 3.2,
+         "model": "a"},
+        {"R_d": 2.5, "c_l": 0.1, "width_m": 0.4, "R_rho_dem": float("nan"), "R_rho_dem_lo": float("nan"),
+         "R_rho_dem_hi": float("nan"), "model": "a"},  # no crossing: nothing drawn
+    ]
+    ax = plots.equilibrium_map(synthetic(), R_d_range=(1.0, 3.0), dem_crossings=pd.DataFrame(rows))
+    marks = [line for line in ax.lines if line.get_marker() not in (None, "None", "", "|", "_")]  # not the caps
+    centres = sorted((float(m.get_xdata()[0]), round(float(m.get_ydata()[0]), 3)) for m in marks)
+    step = 0.025 * 2.0  # widths set apart by 2.5 % of the R_d range, centred on the crossing's R_d
+    assert centres == [(2.5, round(1.5 + step / 2, 3)), (3.0, round(2.0 - step / 2, 3))]
+    bars = [seg for c in ax.collections if hasattr(c, "get_segments") for seg in c.get_segments()
+            if len(seg) == 2 and seg[0][1] == seg[1][1] and seg[0][0] != seg[1][0]]
+    spans = sorted((round(float(min(s[:, 0])), 6), round(float(max(s[:, 0])), 6)) for s in bars)
+    assert (2.4, 2.7) in spans and (3.0, 3.2) in spans  # the 2-se intervals; the open side stops at the crossing
+    texts = _legend_texts(ax)
+    assert "DEM crossing, feed $c_l = 0.1$ (bar: 2 se)" in texts and "DEM crossing, feed $c_l = 0.5$ (bar: 2 se)" in texts
+    assert "20 cm heap" in texts and "40 cm heap" in texts
+
+
+def test_the_figure_command_refuses_a_crossings_table_without_its_columns(tmp_path, capsys):
+    bad = tmp_path / "crossings.csv"
+    bad.write_text("R_d,c_l,R_rho_dem\n1.5,0.1,2.5\n")
+    assert cli.main(["figure", "equilibrium-map", "--dem-crossings", str(bad), "-o", str(tmp_path / "eq.png")]) == 2
+    assert ("crossings.csv: column(s) ['width_m', 'R_rho_dem_lo', 'R_rho_dem_hi'] missing; allowed: a crossings.csv "
+            "of `granmix validate`") in capsys.readouterr().err
+    assert not (tmp_path / "eq.png").exists()
+
+
 @pytest.mark.parametrize("rng, labels", [((1.0, 4.0), ["1", "1.5", "2", "3", "4"]),
                                           ((0.1, 10.0), ["0.1", "0.2", "0.5", "1", "2", "5", "10"])])
 def test_ratio_axis_labels_within_its_range(rng, labels):
