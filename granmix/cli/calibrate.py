@@ -47,16 +47,28 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _measure(args: argparse.Namespace) -> int:
+    from granmix.core.errors import ConfigError
     from granmix.studies.calibration.config import load_calibration
-    from granmix.studies.calibration.runs import measure_cases, run_costs, write_table
+    from granmix.studies.calibration.runs import keep_previous, measure_cases, read_costs, read_table, run_costs, write_table
 
     cfg = load_calibration(args.config)
+    if args.previous_costs and not (args.previous and args.costs):
+        raise ConfigError("calibrate measure: --previous-costs needs --previous and --costs")
+    # the earlier tables are read (and refused) before any run is measured
+    previous = read_table(args.previous) if args.previous else None
+    previous_costs = read_costs(args.previous_costs) if args.previous_costs else None
     table = measure_cases(cfg, args.workdir)
+    measured = table["case"].nunique()
+    if previous is not None:
+        table = keep_previous(cfg, table, previous, source=args.previous)
     write_table(table, args.output)
     costs = run_costs(cfg, args.workdir)
+    if previous_costs is not None:
+        costs = keep_previous(cfg, costs, previous_costs, source=args.previous_costs)
     if args.costs:
         write_table(costs, args.costs)
-    print(f"{args.output}: {len(table)} bins from {table['case'].nunique()} runs")
+    print(f"{args.output}: {len(table)} bins from {table['case'].nunique()} runs"
+          + (f", {measured} measured now" if previous is not None else ""))
     return 0
 
 
@@ -197,6 +209,11 @@ def register(subparsers: Any) -> None:
     add_workdir_option(q, required=True, help_text="the directory given to `calibrate run`")
     q.add_argument("-o", "--output", required=True, help="CSV table of bins to write")
     q.add_argument("--costs", default=None, help="also write the per-run wall time and size to this CSV")
+    q.add_argument("--previous", metavar="BINS_CSV", default=None,
+                   help="an earlier bins table of this calibration's cases (e.g. a shipped set's *.bins.csv): its "
+                        "cases not measured now keep their bins, so an extended calibration runs only its new cases")
+    q.add_argument("--previous-costs", metavar="COSTS_CSV", default=None,
+                   help="with --previous and --costs: the earlier cost table, kept likewise")
     q.set_defaults(func=_measure)
 
     q = sub.add_parser("measure-heap", help="per-bin c_l, shear rate, w_l and inertial number in the steady flowing "

@@ -260,7 +260,8 @@ def test_run_time_and_plan_come_from_the_one_cost_model() -> None:
     assert p["hours"] == pytest.approx(p["particle_steps"] / 1.1e7 / 3600)
 
 
-@pytest.mark.parametrize("name", ["calibration.yaml", "calibration-cluster.yaml", "calibration-quick.yaml"])
+@pytest.mark.parametrize("name", ["calibration.yaml", "calibration-v3.yaml", "calibration-cluster.yaml",
+                                  "calibration-quick.yaml"])
 def test_shipped_configurations_are_valid(name: str) -> None:
     cfg = load_calibration(REPO / "workflow" / "config" / name)
     assert len(cases(cfg)) > 0
@@ -298,3 +299,41 @@ def test_shear_trend_finds_a_dependence_on_the_shear_rate() -> None:
     tilted = fit_table(select_bins(t, min_shear_rate=0.0))
     assert np.all(tilted["shear_trend"] / tilted["shear_trend_se"] < -3)
     assert np.allclose(tilted["shear_trend"], -0.02, atol=4 * tilted["shear_trend_se"])
+
+
+def test_an_extended_calibration_keeps_the_earlier_tables_rows_of_cases_not_measured_again() -> None:
+    from granmix.studies.calibration.runs import keep_previous
+
+    v2 = load_calibration(REPO / "workflow" / "config" / "calibration.yaml")
+    v3 = load_calibration(REPO / "workflow" / "config" / "calibration-v3.yaml")
+    old_ids, new_ids = {c.id for c in cases(v2)}, {c.id for c in cases(v3)}
+    assert old_ids < new_ids  # v3 is v2 plus the c_l = 0.1 cases, with v2's ids
+    assert {c.c_l for c in cases(v3) if c.id not in old_ids} == {0.1}
+    bins = read_table(SHIPPED.with_name("granmix-chute-v2.bins.csv"))
+    a, b = sorted(bins["case"].unique())[:2]
+    fresh = bins[bins["case"] == b].head(3).copy()
+    fresh["y"] = 9.0  # measured again: these rows replace the earlier ones of b
+    merged = keep_previous(v3, fresh, bins, source="v2.bins.csv")
+    assert len(merged) == len(bins) - (bins["case"] == b).sum() + 3
+    assert (merged.loc[merged["case"] == b, "y"] == 9.0).all()
+    pd.testing.assert_frame_equal(merged[merged["case"] == a].reset_index(drop=True),
+                                  bins[bins["case"] == a].reset_index(drop=True))
+    with pytest.raises(ConfigError, match=r"v2.bins.csv: case '.+' is not a case of calibration granmix-chute-v1; "
+                                          r"allowed: the cases of `granmix calibrate plan CONFIG --list`"):
+        keep_previous(load_calibration(QUICK), fresh, bins, source="v2.bins.csv")
+
+
+def test_measure_refuses_earlier_tables_before_measuring(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from granmix.cli import main
+
+    cfg = str(REPO / "workflow" / "config" / "calibration-v3.yaml")
+    bad = tmp_path / "costs.csv"
+    bad.write_text("case,wall_time_s\nabc,1.0\n")
+    assert main(["calibrate", "measure", cfg, "-w", str(tmp_path), "-o", str(tmp_path / "b.csv"),
+                 "--previous-costs", str(bad)]) == 2
+    assert "--previous-costs needs --previous and --costs" in capsys.readouterr().err
+    assert main(["calibrate", "measure", cfg, "-w", str(tmp_path), "-o", str(tmp_path / "b.csv"), "--costs",
+                 str(tmp_path / "c.csv"), "--previous", str(SHIPPED.with_name("granmix-chute-v2.bins.csv")),
+                 "--previous-costs", str(bad)]) == 2
+    assert "costs.csv: column(s) ['role', 'R_d'" in capsys.readouterr().err
+    assert not (tmp_path / "b.csv").exists() and not (tmp_path / "c.csv").exists()

@@ -121,7 +121,46 @@ def run_costs(cfg: Mapping[str, Any], workdir: str | Path) -> "pd.DataFrame":
             rows.append({"case": case.id, "role": case.role, "R_d": case.R_d, "R_rho": case.R_rho, "c_l0": case.c_l,
                          "seed": case.seed, "particles": r["particles"], "steps": r["steps"], "ranks": r["ranks"],
                          "wall_time_s": r["wall_time_s"]})
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=list(COST_COLUMNS))
+
+
+#: Columns of the per-run cost table (:func:`run_costs`).
+COST_COLUMNS: tuple[str, ...] = ("case", "role", "R_d", "R_rho", "c_l0", "seed", "particles", "steps", "ranks",
+                                 "wall_time_s")
+
+
+def keep_previous(cfg: Mapping[str, Any], table: "pd.DataFrame", previous: "pd.DataFrame", *,
+                  source: str) -> "pd.DataFrame":
+    """``table`` with the rows of an earlier table (bins or costs) for the cases it does not hold.
+
+    A calibration that extends an earlier one (another initial concentration, more
+    points) runs only its new cases; the earlier cases' rows come from the committed
+    table, whose run directories are gone. A case measured now replaces its earlier rows.
+    The earlier rows come first, in their order.
+
+    Raises
+    ------
+    ConfigError
+        When the earlier table holds a case that is not one of this calibration's
+        (naming the table, the case and the calibration).
+    """
+    import pandas as pd
+
+    ids = {c.id for c in cases(cfg)}
+    stray = sorted(set(previous["case"].astype(str)) - ids)
+    if stray:
+        raise ConfigError(f"{source}: case {stray[0]!r} is not a case of calibration {cfg['name']}; allowed: the "
+                          "cases of `granmix calibrate plan CONFIG --list`")
+    kept = previous[~previous["case"].astype(str).isin(set(table["case"].astype(str)))]
+    return pd.concat([kept[list(table.columns)], table], ignore_index=True)
+
+
+def read_costs(path: str | Path) -> "pd.DataFrame":
+    """Read a cost table written by ``granmix calibrate measure --costs``; check its columns."""
+    from granmix.core.io import read_csv_table
+
+    return read_csv_table(path, COST_COLUMNS, what="cost table", writer="a table `granmix calibrate measure --costs` "
+                          "wrote", dtype={"case": str, "role": str})
 
 
 def write_table(table: "pd.DataFrame", path: str | Path) -> Path:
