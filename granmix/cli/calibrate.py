@@ -128,7 +128,7 @@ def _fit(args: argparse.Namespace) -> int:
 
 def _report(args: argparse.Namespace) -> int:
     from granmix.core.io import make_dirs, write_text_atomic
-    from granmix.studies.calibration.report import plot_fits, report_text
+    from granmix.studies.calibration.report import crossing_table, plot_fits, report_text
     from granmix.studies.calibration.runs import write_table
 
     cfg, result, costs = _analyse(args)
@@ -136,6 +136,7 @@ def _report(args: argparse.Namespace) -> int:
     write_text_atomic(out / "report.md", report_text(cfg, result, costs))
     write_table(result["fits"], out / "fits.csv")
     write_table(result["checks"], out / "surface-checks.csv")
+    write_table(crossing_table(result["fits"]), out / "crossings.csv")
     plot_fits(result, out / "fits.png")
     print(out / "report.md")
     return 0
@@ -146,6 +147,7 @@ def _fit_heap(args: argparse.Namespace) -> int:
     from granmix.grids.cases import load_grid
     from granmix.model.coefficients import save_coefficients
     from granmix.studies.calibration.heap import CHECK_SERIES, analyse_heap_table, assign_roles, build_heap_set
+    from granmix.studies.calibration.report import crossing_table
     from granmix.studies.calibration.runs import read_table, write_table
 
     grid = load_grid(args.grid)
@@ -160,6 +162,7 @@ def _fit_heap(args: argparse.Namespace) -> int:
         write_table(result["fits"], out / "fits.csv")
         write_table(result["checks"], out / "surface-checks.csv")
         write_table(result["widths"], out / "width-checks.csv")
+        write_table(crossing_table(result["fits"]), out / "crossings.csv")
     chute_note = ""
     if args.chute:
         from granmix.studies.calibration.compare import compare_with_chute

@@ -28,11 +28,17 @@ if TYPE_CHECKING:  # pragma: no cover
     from granmix.model.coefficients import CoefficientSet
     from granmix.model.profiles import SpeedProfile
 
-__all__ = ["CROSSING_COLUMNS", "combine_repeats", "zero_of", "dem_crossings", "model_crossing", "crossings_table"]
+__all__ = ["CROSSING_COLUMNS", "FIT_CROSSING_COLUMNS", "combine_repeats", "zero_of", "dem_crossings", "fit_crossings",
+           "model_crossing", "crossings_table"]
 
 #: Columns of ``crossings.csv``.
 CROSSING_COLUMNS: tuple[str, ...] = ("R_d", "c_l", "width_m", "R_rho_dem", "R_rho_dem_lo", "R_rho_dem_hi",
                                      "R_rho_model", "model", "density_ratios", "note")
+
+
+#: Columns of :func:`fit_crossings`.
+FIT_CROSSING_COLUMNS: tuple[str, ...] = ("R_d", "c_l", "R_rho_fit", "R_rho_fit_lo", "R_rho_fit_hi", "density_ratios",
+                                         "note")
 
 
 def combine_repeats(R_rho: Sequence[float], offset: Sequence[float], se: Sequence[float]) -> tuple[np.ndarray, ...]:
@@ -92,6 +98,43 @@ def dem_crossings(cases: "pd.DataFrame", *, min_width_m: float = 0.0) -> "pd.Dat
                      "R_rho_dem_lo": lo, "R_rho_dem_hi": hi,
                      "density_ratios": " ".join(f"{v:g}" for v in r), "note": note})
     return pd.DataFrame(rows, columns=[c for c in CROSSING_COLUMNS if c not in ("R_rho_model", "model")])
+
+
+def fit_crossings(fits: "pd.DataFrame", c_l: float) -> "pd.DataFrame":
+    """Where a calibration's point fits cross from rising to sinking at local ``c_l``, per size ratio.
+
+    The model's deposit is uniform where the feed is the equilibrium concentration
+    (``y(c_feed) = 0``, docs/validation.md), so a row's model crossing at feed ``c_l`` is the
+    zero of ``y(c_l) = (1 - c)(C_1 + C_2 c)`` along ``R_rho``. Here it comes from the point
+    fits themselves, with their errors, instead of the smoothed surfaces: the zero of the
+    piecewise-linear curve through the fitted points' ``y(c_l)`` and its interval from the
+    curves ``y +- 2 se`` (an open side NaN), exactly as :func:`dem_crossings` treats the
+    DEM's offsets. ``fits`` is :func:`granmix.studies.calibration.fit.fit_table`'s table;
+    only its ``fit`` role counts. Columns :data:`FIT_CROSSING_COLUMNS`.
+    """
+    import pandas as pd
+
+    from granmix.studies.calibration.compare import point_y
+
+    rows = []
+    fit = fits[fits["role"] == "fit"].sort_values(["R_d", "R_rho"])
+    for R_d, g in fit.groupby("R_d", sort=True):
+        if len(g) < 2:
+            continue
+        r = g["R_rho"].to_numpy(dtype=float)
+        ys = [point_y(row, c_l) for _, row in g.iterrows()]
+        y, se = np.array([float(v[0]) for v in ys]), np.array([float(v[1]) for v in ys])
+        mid = zero_of(r, y)
+        lo, hi = zero_of(r, y - 2 * se), zero_of(r, y + 2 * se)
+        if not math.isfinite(mid):
+            note = "all rising" if np.all(y > 0) else "all sinking" if np.all(y < 0) else "no crossing from rising to sinking"
+        elif math.isfinite(lo) and math.isfinite(hi):
+            note = "bracketed"
+        else:
+            note = "crossing found; a side of its 2-se interval is open"
+        rows.append({"R_d": float(R_d), "c_l": float(c_l), "R_rho_fit": mid, "R_rho_fit_lo": lo, "R_rho_fit_hi": hi,
+                     "density_ratios": " ".join(f"{v:g}" for v in r), "note": note})
+    return pd.DataFrame(rows, columns=list(FIT_CROSSING_COLUMNS))
 
 
 def model_crossing(R_d: float, c_l: float, coefficients: "CoefficientSet", *, L: float, delta: float, d_s: float,

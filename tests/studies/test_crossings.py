@@ -3,6 +3,8 @@ its 2-se interval, and the model's against a closed-form equilibrium."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -51,3 +53,27 @@ def test_the_models_crossing_is_the_closed_form_equilibrium_density_ratio() -> N
     assert R == pytest.approx(np.exp((0.1 - A + K * np.log(1.5)) / B), abs=2e-3)
     with pytest.raises(AnalysisError, match="allowed: 0 < low < high"):
         model_crossing(1.5, 0.1, cs, L=0.4, delta=0.015, d_s=0.002, bracket=(3.0, 1.0))
+
+
+def _linear_fits(R_d: float, R0: float, k: float, s: float, ratios=(1.0, 2.0, 3.0, 4.0)) -> pd.DataFrame:
+    """Point fits with C_2 = 0 and C_1 = k (R0 - R_rho) +- s: y(c) is linear in R_rho, its zero exactly R0."""
+    return pd.DataFrame([{"role": "fit", "R_d": R_d, "R_rho": r, "C_1": k * (R0 - r), "C_1_se": s, "C_2": 0.0,
+                          "C_2_se": 0.0, "cov_12": 0.0} for r in ratios])
+
+
+def test_fit_crossings_are_the_zero_of_the_point_fits_with_their_2se_interval() -> None:
+    from granmix.studies.crossings import fit_crossings
+
+    fits = pd.concat([_linear_fits(1.5, 2.6, 0.05, 0.005), _linear_fits(2.0, 3.9, 0.05, 0.01),
+                      _linear_fits(2.5, 9.0, 0.05, 0.005), _linear_fits(3.0, 2.0, 0.05, 0.005).iloc[:1]])
+    held = _linear_fits(1.5, 1.0, 0.05, 0.005).assign(role="held_out")  # not a fit: ignored
+    out = fit_crossings(pd.concat([fits, held]), 0.1).set_index("R_d")
+    assert list(out.index) == [1.5, 2.0, 2.5]  # R_d = 3 has a single point
+    row = out.loc[1.5]
+    assert row["R_rho_fit"] == pytest.approx(2.6) and row["note"] == "bracketed"
+    # y -+ 2 se = 0.9 (k (R0 - R) -+ 2 s): zeros at R0 -+ 2 s / k
+    assert (row["R_rho_fit_lo"], row["R_rho_fit_hi"]) == (pytest.approx(2.4), pytest.approx(2.8))
+    open_side = out.loc[2.0]
+    assert open_side["R_rho_fit"] == pytest.approx(3.9) and math.isnan(open_side["R_rho_fit_hi"])  # 4.3 > 4
+    assert open_side["note"].startswith("crossing found; a side")
+    assert out.loc[2.5, "note"] == "all rising" and math.isnan(out.loc[2.5, "R_rho_fit"])

@@ -40,6 +40,19 @@ def _md_table(df: "pd.DataFrame", cols: Sequence[str]) -> str:
     return head + body
 
 
+#: Local concentrations at which :func:`crossing_table` locates the point fits' zero (dimensionless).
+CROSSING_C_L: tuple[float, ...] = (0.1, 0.25)
+
+
+def crossing_table(fits: "pd.DataFrame", c_levels: Sequence[float] = CROSSING_C_L) -> "pd.DataFrame":
+    """:func:`granmix.studies.crossings.fit_crossings` of the point fits at each of ``c_levels``, one table."""
+    import pandas as pd
+
+    from granmix.studies.crossings import fit_crossings
+
+    return pd.concat([fit_crossings(fits, c) for c in c_levels], ignore_index=True)
+
+
 def report_text(cfg: Mapping[str, Any], result: Mapping[str, Any], costs: "pd.DataFrame | None" = None) -> str:
     """The fit report as Markdown: point fits, form test, surfaces, held-out and seed checks, anchors, cost."""
     import pandas as pd
@@ -61,6 +74,11 @@ def report_text(cfg: Mapping[str, Any], result: Mapping[str, Any], costs: "pd.Da
                    "class": "bidirectional" if 0 < ceq < 1 else ("rising" if r["C_1"] > 0 else "sinking")})
     lines.append("\n## Equilibrium concentration per point (-C_1/C_2 where in (0, 1))\n")
     lines.append(_md_table(pd.DataFrame(eq), ["role", "R_d", "R_rho", "c_eq", "class"]))
+    lines.append("\n## Where the point fits cross from rising to sinking (y(c_l) = 0 along R_rho, 2-se interval; "
+                 "NaN: open)\n")
+    lines.append("The model's heap deposit is uniform where the feed is at `c_l,eq`, so at feed `c_l` its mixed "
+                 "density ratio is this zero. From the point fits with their errors, not the smoothed surfaces.\n\n")
+    lines.append(_md_table(crossing_table(fits), ["R_d", "c_l", "R_rho_fit", "R_rho_fit_lo", "R_rho_fit_hi", "note"]))
     lines.append("\n## Surfaces\n")
     for name, s in (("C_1", s1), ("C_2", s2)):
         lines.append(f"- {name} = sum a_ij (ln R_d)^i (ln R_rho)^j, a = {np.array2string(s.a, precision=5)}, "
