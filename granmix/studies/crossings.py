@@ -61,6 +61,19 @@ def zero_of(x: np.ndarray, y: np.ndarray) -> float:
     return float("nan")
 
 
+def _located(r: np.ndarray, v: np.ndarray, se: np.ndarray) -> tuple[float, float, float, str]:
+    """The zero of ``v`` along ``r``, its interval from ``v -+ 2 se`` (NaN where open) and what was found."""
+    mid = zero_of(r, v)
+    lo, hi = zero_of(r, v - 2 * se), zero_of(r, v + 2 * se)
+    if not math.isfinite(mid):
+        note = "all rising" if np.all(v > 0) else "all sinking" if np.all(v < 0) else "no crossing from rising to sinking"
+    elif math.isfinite(lo) and math.isfinite(hi):
+        note = "bracketed"
+    else:
+        note = "crossing found; a side of its 2-se interval is open"
+    return mid, lo, hi, note
+
+
 def dem_crossings(cases: "pd.DataFrame", *, min_width_m: float = 0.0) -> "pd.DataFrame":
     """The DEM crossing of every row (``R_d``, ``c_l``, ``width_m``) of at least two density ratios.
 
@@ -86,14 +99,7 @@ def dem_crossings(cases: "pd.DataFrame", *, min_width_m: float = 0.0) -> "pd.Dat
         r, o, s = combine_repeats(g["R_rho"], g["xbar_l_dem"] - 0.5, g["xbar_l_dem_se"])
         if len(r) < 2:
             continue
-        mid = zero_of(r, o)
-        lo, hi = zero_of(r, o - 2 * s), zero_of(r, o + 2 * s)
-        if not math.isfinite(mid):
-            note = "all rising" if np.all(o > 0) else "all sinking" if np.all(o < 0) else "no crossing from rising to sinking"
-        elif math.isfinite(lo) and math.isfinite(hi):
-            note = "bracketed"
-        else:
-            note = "crossing found; a side of its 2-se interval is open"
+        mid, lo, hi, note = _located(r, o, s)
         rows.append({"R_d": float(R_d), "c_l": float(c_l), "width_m": float(width), "R_rho_dem": mid,
                      "R_rho_dem_lo": lo, "R_rho_dem_hi": hi,
                      "density_ratios": " ".join(f"{v:g}" for v in r), "note": note})
@@ -124,14 +130,7 @@ def fit_crossings(fits: "pd.DataFrame", c_l: float) -> "pd.DataFrame":
         r = g["R_rho"].to_numpy(dtype=float)
         ys = [point_y(row, c_l) for _, row in g.iterrows()]
         y, se = np.array([float(v[0]) for v in ys]), np.array([float(v[1]) for v in ys])
-        mid = zero_of(r, y)
-        lo, hi = zero_of(r, y - 2 * se), zero_of(r, y + 2 * se)
-        if not math.isfinite(mid):
-            note = "all rising" if np.all(y > 0) else "all sinking" if np.all(y < 0) else "no crossing from rising to sinking"
-        elif math.isfinite(lo) and math.isfinite(hi):
-            note = "bracketed"
-        else:
-            note = "crossing found; a side of its 2-se interval is open"
+        mid, lo, hi, note = _located(r, y, se)
         rows.append({"R_d": float(R_d), "c_l": float(c_l), "R_rho_fit": mid, "R_rho_fit_lo": lo, "R_rho_fit_hi": hi,
                      "density_ratios": " ".join(f"{v:g}" for v in r), "note": note})
     return pd.DataFrame(rows, columns=list(FIT_CROSSING_COLUMNS))
