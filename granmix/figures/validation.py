@@ -16,8 +16,9 @@ def validation_scatter(table: Any, ax: Any = None, title: str | None = None) -> 
     (``model``, ``xbar_l_dem``, ``xbar_l_dem_se``, ``xbar_l_model``; one marker per
     ``model``, a coefficient set with a speed profile, or per ``coefficients`` where the
     table has no ``model`` column). The DEM
-    points carry 2-se bars; the 1:1 line and the mixed band (grey) frame them; each
-    set's RMS difference is in its legend entry.
+    points carry 2-se bars, and the model's too where the table has ``xbar_l_model_se``
+    (the set's own coefficient errors); the 1:1 line and the mixed band (grey) frame them;
+    each set's RMS difference is in its legend entry.
     """
     import numpy as np
 
@@ -35,15 +36,17 @@ def validation_scatter(table: Any, ax: Any = None, title: str | None = None) -> 
         d = part["xbar_l_dem"].to_numpy(dtype=float) - 0.5
         m = part["xbar_l_model"].to_numpy(dtype=float) - 0.5
         se = part["xbar_l_dem_se"].to_numpy(dtype=float)
+        mse = part["xbar_l_model_se"].to_numpy(dtype=float) if "xbar_l_model_se" in part.columns else np.full(len(m), np.nan)
         ok = np.isfinite(d) & np.isfinite(m)
         rms = float(np.sqrt(np.mean((m[ok] - d[ok]) ** 2))) if ok.any() else float("nan")
-        ax.errorbar(d[ok], m[ok], xerr=2 * se[ok], fmt=marker(k), color=colour(k), ms=5, capsize=2, lw=1,
+        yerr = np.where(np.isfinite(mse[ok]), 2 * mse[ok], 0.0)
+        ax.errorbar(d[ok], m[ok], xerr=2 * se[ok], yerr=yerr, fmt=marker(k), color=colour(k), ms=5, capsize=2, lw=1,
                     label=f"{name} (RMS {rms:.3f}, {int(ok.sum())} cases)")
     ax.set_xlim(-lim, lim)
     ax.set_ylim(-lim, lim)
     ax.set_aspect("equal")
     ax.set_xlabel(r"DEM offset $\bar{x}_l - 0.5$ (bars: 2 se)")
-    ax.set_ylabel(r"model offset $\bar{x}_l - 0.5$")
+    ax.set_ylabel(r"model offset $\bar{x}_l - 0.5$ (bars: 2 se of the coefficients)")
     ax.set_title(title or "continuum model against the DEM heaps", fontsize=10)
     legend_below(ax, ncol=1)
     return ax

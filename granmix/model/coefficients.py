@@ -132,6 +132,9 @@ class CoefficientSet:
             self._splines = tuple(self._make_spline(np.asarray(surface[k], float)) for k in ("C_1", "C_2"))
         else:
             self._poly = tuple(np.atleast_2d(np.asarray(surface[k], float)) for k in ("C_1", "C_2"))
+            self._poly_cov: tuple[np.ndarray, np.ndarray] | None = (
+                (np.asarray(surface["C_1_cov"], float), np.asarray(surface["C_2_cov"], float))
+                if "C_1_cov" in surface else None)
 
     # ------------------------------------------------------------------ constructors
 
@@ -182,6 +185,7 @@ class CoefficientSet:
                         f"{origin}: surface.{key} must be a matrix a_ij of finite numbers "
                         f"(row i: power of ln R_d, column j: power of ln R_rho); got shape {arr.shape}"
                     )
+            _check_covariance(surface, origin)
         return cls(surface, prov, validity, name=str(data.get("name", "coefficients")), origin=origin)
 
     @classmethod
@@ -192,6 +196,7 @@ class CoefficientSet:
         provenance: Mapping[str, str],
         validity: Validity,
         name: str = "polynomial",
+        covariance: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> CoefficientSet:
         """Build a polynomial surface ``sum_ij a_ij (ln R_d)^i (ln R_rho)^j``.
 
@@ -205,13 +210,20 @@ class CoefficientSet:
             Calibrated range.
         name : str
             Label.
+        covariance : (K, K) array_like pair, optional
+            The fit's covariance of each surface's coefficients, flattened row-major
+            (``K = I J``; dimensionless squared): :meth:`evaluate_se` needs it.
         """
+        surface: dict[str, Any] = {"kind": "polynomial", "C_1": np.atleast_2d(C_1).tolist(),
+                                   "C_2": np.atleast_2d(C_2).tolist()}
+        if covariance is not None:
+            surface["C_1_cov"], surface["C_2_cov"] = (np.atleast_2d(c).tolist() for c in covariance)
         doc = {
             "format": FORMAT,
             "name": name,
             "provenance": dict(provenance),
             "validity": validity.to_dict(),
-            "surface": {"kind": "polynomial", "C_1": np.atleast_2d(C_1).tolist(), "C_2": np.atleast_2d(C_2).tolist()},
+            "surface": surface,
         }
         return cls.from_dict(doc)
 
@@ -319,6 +331,53 @@ class CoefficientSet:
         else:
             out = tuple(np.polynomial.polynomial.polyval2d(lx, ly, a) for a in self._poly)
         return np.asarray(out[0], dtype=float), np.asarray(out[1], dtype=float)
+
+    @property
+    def has_errors(self) -> bool:
+        """Whether the set carries its surfaces' covariance (:meth:`evaluate_se` gives numbers)."""
+        return self.kind == "polynomial" and self._poly_cov is not None
+
+    def evaluate_se(self, R_d: np.ndarray | float, R_rho: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Standard errors of ``C_1`` and ``C_2`` from the surfaces' covariance (dimensionless).
+
+        ``sqrt(phi^T V phi)`` with ``phi_ij = (ln R_d)^i (ln R_rho)^j``, for a polynomial set
+        that carries ``C_1_cov`` and ``C_2_cov``; NaN otherwise (a grid set, or a set
+        written without its fit's covariance).
+        """
+        Rd, Rr = np.broadcast_arrays(np.asarray(R_d, dtype=float), np.asarray(R_rho, dtype=float))
+        if not self.has_errors:
+            nan = np.full(Rd.shape, np.nan)
+            return nan, nan.copy()
+        assert self._poly_cov is not None
+        lx, ly = np.log(Rd), np.log(Rr)
+        out = []
+        for a, cov in zip(self._poly, self._poly_cov):
+            I, J = a.shape
+            phi = np.stack([lx**i * ly**j for i in range(I) for j in range(J)], axis=-1)
+            out.append(np.sqrt(np.maximum(np.einsum("...i,ij,...j->...", phi, cov, phi), 0.0)))
+        return out[0], out[1]
+
+    def shifted(self, dC_1: float = 0.0, dC_2: float = 0.0) -> CoefficientSet:
+        """The same polynomial set with ``C_1`` and ``C_2`` raised by constants (dimensionless).
+
+        For propagating the coefficients' errors into a prediction by finite differences;
+        the name, provenance and validity are the set's own.
+
+        Raises
+        ------
+        ModelError
+            For a grid set.
+        """
+        if self.kind != "polynomial":
+            from granmix.core.errors import ModelError
+
+            raise ModelError(f"{self.origin}: only a polynomial set can be shifted; this one is a {self.kind} set")
+        a1, a2 = (a.copy() for a in self._poly)
+        a1[0, 0] += dC_1
+        a2[0, 0] += dC_2
+        out = CoefficientSet.polynomial(a1, a2, self.provenance, self.validity, name=self.name, covariance=self._poly_cov)
+        out.origin = f"{self.origin} (shifted by dC_1 = {dC_1:g}, dC_2 = {dC_2:g})"
+        return out
 
     def outside(
         self, R_d: np.ndarray | float, R_rho: np.ndarray | float, c_l: np.ndarray | float | None = None
@@ -464,6 +523,28 @@ def _plain(obj: Any) -> Any:
     if isinstance(obj, np.generic):
         return obj.item()
     return obj
+
+
+def _check_covariance(surface: Mapping[str, Any], origin: str) -> None:
+    """Raise :class:`ConfigError` unless a polynomial's covariances are both absent, or both square
+    ``K x K`` (``K`` its coefficients), symmetric, finite and with a non-negative diagonal."""
+    keys = [k for k in ("C_1_cov", "C_2_cov") if k in surface]
+    if not keys:
+        return
+    if len(keys) == 1:
+        missing = ({"C_1_cov", "C_2_cov"} - set(keys)).pop()
+        raise ConfigError(f"{origin}: surface.{keys[0]} is given without surface.{missing}; give both or neither")
+    for key in keys:
+        size = np.atleast_2d(np.asarray(surface[key[:3]], float)).size
+        try:
+            cov = np.asarray(surface[key], dtype=float)
+        except ValueError:
+            cov = np.empty((0,))
+        if cov.shape != (size, size) or not np.all(np.isfinite(cov)) or not np.allclose(cov, cov.T, rtol=1e-6, atol=0.0) \
+                or np.any(np.diag(cov) < 0):
+            raise ConfigError(f"{origin}: surface.{key} must be the {size} x {size} symmetric covariance of "
+                              f"surface.{key[:3]}'s coefficients (row-major), finite, with a non-negative diagonal; "
+                              f"got shape {cov.shape}")
 
 
 def _check_grid(surface: Mapping[str, Any], validity: Validity, origin: str) -> None:

@@ -32,11 +32,13 @@ from granmix.core.io import make_dirs, read_csv_table, write_text_atomic
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
+    from granmix.model.coefficients import CoefficientSet
     from granmix.model.profiles import SpeedProfile
 
 #: Columns of the validation table, one row per heap case and coefficient set.
 COLUMNS: tuple[str, ...] = ("case", "scene", "R_d", "R_rho", "c_l", "width_m", "duration_s", "xbar_l_dem",
-                            "xbar_l_dem_se", "dem_class", "xbar_l_model", "coefficients", "delta_m", "delta_source",
+                            "xbar_l_dem_se", "dem_class", "xbar_l_model", "xbar_l_model_se", "coefficients", "delta_m",
+                            "delta_source",
                             "d_s_m", "q_m2_s", "surface_speed_m_s", "threshold_m_s", "profile", "decay", "model",
                             "run_dir")
 
@@ -169,10 +171,8 @@ def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str
     AnalysisError
         When neither a directory nor the earlier table gives a case.
     """
-    import numpy as np
     import pandas as pd
 
-    from granmix.model import continuum
     from granmix.model.coefficients import load_coefficients, shipped_or_path
     from granmix.scenes.heap import FLOW_LAYER_DEPTH_D_L
 
@@ -201,19 +201,46 @@ def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str
         measured = c["delta_measured"]
         delta = float(measured) if isinstance(measured, (int, float)) and measured > 0 else FLOW_LAYER_DEPTH_D_L * c["R_d"] * c["d_s_m"]
         try:
-            profile = _profile(kind, c)
-            sol = continuum.solve_heap(np.array([c["R_d"]]), np.array([c["R_rho"]]), np.array([c["c_l"]]), cs,
-                                       L=c["width_m"], delta=delta, d_s=c["d_s_m"], q=c["q_m2_s"], warn=False,
-                                       profile=profile)
-            model = 0.5 + float(sol.offset[0])
-            decay = float("nan") if profile.decay is None else profile.decay
+            model, model_se, decay = _prediction(c, cs, kind, delta)
         except Exception as err:  # noqa: BLE001 - a point the model refuses is a row that says so
             print(f"validate: {c['run_dir']}: {cs.name} ({kind}) gives no prediction ({err})", file=sys.stderr)
-            model = decay = float("nan")
-        rows.append({**{k: c[k] for k in COLUMNS if k in c}, "xbar_l_model": model, "coefficients": cs.name,
+            model = model_se = decay = float("nan")
+        rows.append({**{k: c[k] for k in COLUMNS if k in c}, "xbar_l_model": model, "xbar_l_model_se": model_se,
+                     "coefficients": cs.name,
                      "delta_m": delta, "delta_source": "measured" if delta == measured else f"{FLOW_LAYER_DEPTH_D_L:g} d_l",
                      "profile": kind, "decay": decay, "model": f"{cs.name}, {kind}"})
     return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def _prediction(case: dict[str, Any], cs: "CoefficientSet", kind: str, delta: float) -> tuple[float, float, float]:
+    """The model's ``xbar_l`` of one case, its error from the set's coefficients, and the profile's decay.
+
+    The error propagates the set's surface errors at the case's ratios
+    (:meth:`~granmix.model.coefficients.CoefficientSet.evaluate_se`) by central
+    differences: ``C_1`` and ``C_2`` each moved by one error, the two effects added in
+    quadrature (the two surfaces are fitted apart, so their cross-covariance is not
+    known and is left out). NaN for a set without errors.
+    """
+    import numpy as np
+
+    from granmix.model import continuum
+
+    profile = _profile(kind, case)
+
+    def xbar(coefficients: "CoefficientSet") -> float:
+        sol = continuum.solve_heap(np.array([case["R_d"]]), np.array([case["R_rho"]]), np.array([case["c_l"]]),
+                                   coefficients, L=case["width_m"], delta=delta, d_s=case["d_s_m"], q=case["q_m2_s"],
+                                   warn=False, profile=profile)
+        return 0.5 + float(sol.offset[0])
+
+    model = xbar(cs)
+    se = float("nan")
+    if cs.has_errors:
+        se_1, se_2 = (float(v) for v in cs.evaluate_se(case["R_d"], case["R_rho"]))
+        d_1 = 0.5 * (xbar(cs.shifted(dC_1=se_1)) - xbar(cs.shifted(dC_1=-se_1)))
+        d_2 = 0.5 * (xbar(cs.shifted(dC_2=se_2)) - xbar(cs.shifted(dC_2=-se_2)))
+        se = float(np.hypot(d_1, d_2))
+    return model, se, float("nan") if profile.decay is None else profile.decay
 
 
 def _profile(kind: str, case: dict[str, Any]) -> "SpeedProfile":

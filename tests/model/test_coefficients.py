@@ -179,3 +179,58 @@ def test_schema_describes_every_field_and_forbids_extras():
     doc["extra"] = 1
     with pytest.raises(ConfigError, match="Additional properties"):
         CoefficientSet.from_dict(doc)
+
+
+def test_a_set_with_its_fits_covariance_gives_closed_form_errors_and_round_trips(tmp_path):
+    # C_1 = a00 + a01 ln R_rho with V_1 = [[v0, c], [c, v1]]; C_2 = b00 with variance w
+    v1 = np.array([[4e-4, -1e-4], [-1e-4, 9e-4]])
+    v2 = np.array([[2.5e-3]])
+    cs = CoefficientSet.polynomial([[0.1, -0.2]], [[0.3]], PROV, Validity((1.0, 3.0), (0.5, 5.0), (0.0, 1.0)),
+                                   covariance=(v1, v2))
+    assert cs.has_errors
+    rr = np.array([0.5, 1.0, 3.0])
+    ly = np.log(rr)
+    se1, se2 = cs.evaluate_se(1.7, rr)
+    np.testing.assert_allclose(se1, np.sqrt(4e-4 + ly**2 * 9e-4 - 2 * ly * 1e-4), rtol=1e-12)
+    np.testing.assert_allclose(se2, 0.05, rtol=1e-12)
+    back = load_coefficients(save_coefficients(cs, tmp_path / "c.yaml"))
+    np.testing.assert_allclose(back.evaluate_se(1.7, rr)[0], se1, rtol=1e-12)
+    up = cs.shifted(dC_1=0.01, dC_2=-0.02)  # a constant moves everywhere, the errors stay
+    C1, C2 = cs.evaluate(2.0, rr)
+    U1, U2 = up.evaluate(2.0, rr)
+    np.testing.assert_allclose(U1 - C1, 0.01, atol=1e-15)
+    np.testing.assert_allclose(U2 - C2, -0.02, atol=1e-15)
+    np.testing.assert_allclose(up.evaluate_se(2.0, rr)[0], cs.evaluate_se(2.0, rr)[0])
+    assert up.name == cs.name and "shifted" in up.origin
+
+
+def test_a_set_without_errors_says_so_and_a_grid_set_cannot_be_shifted():
+    assert not polynomial_set().has_errors
+    assert np.isnan(polynomial_set().evaluate_se(1.5, 2.0)[0])
+    grid = CoefficientSet.from_dict(document())
+    assert not grid.has_errors and np.all(np.isnan(grid.evaluate_se([1.5, 2.0], 2.0)[1]))
+    with pytest.raises(ModelError, match="only a polynomial set can be shifted; this one is a grid set"):
+        grid.shifted(dC_1=0.1)
+
+
+@pytest.mark.parametrize("cov_1, cov_2, message", [
+    ([[1e-4]], [[1e-4]], r"surface.C_1_cov must be the 2 x 2 symmetric covariance of surface.C_1's coefficients"),
+    ([[1e-4, 0.0], [1e-5, 1e-4]], [[1e-4]], r"surface.C_1_cov must be the 2 x 2 symmetric"),
+    ([[1e-4, 0.0], [0.0, 1e-4]], [[-1e-4]], r"surface.C_2_cov must be the 1 x 1 symmetric .* non-negative diagonal"),
+    ([[1e-4, 0.0], [0.0, 1e-4]], None, r"surface.C_1_cov is given without surface.C_2_cov; give both or neither"),
+])
+def test_a_malformed_covariance_is_refused(cov_1, cov_2, message):
+    doc = {"format": "granmix-coefficients/1", "name": "x", "provenance": dict(PROV),
+           "validity": {"R_d": [1.0, 3.0], "R_rho": [0.5, 5.0], "c_l": [0.0, 1.0]},
+           "surface": {"kind": "polynomial", "C_1": [[0.1, -0.2]], "C_2": [[0.3]], "C_1_cov": cov_1}}
+    if cov_2 is not None:
+        doc["surface"]["C_2_cov"] = cov_2
+    with pytest.raises(ConfigError, match=message):
+        CoefficientSet.from_dict(doc, origin="c.yaml")
+
+
+def test_the_shipped_sets_carry_their_fits_covariance():
+    for name in ("granmix-chute-v1", "granmix-chute-v2"):
+        cs = load_coefficients(name)
+        se1, se2 = cs.evaluate_se(1.5, 3.0)
+        assert cs.has_errors and 0.0 < se1 < 0.05 and 0.0 < se2 < 0.1

@@ -284,8 +284,8 @@ def test_shipped_set_loads_and_refits_from_its_bins_table(name: str, config: str
     assert config in cset.provenance["source"] and "seeds" in cset.provenance["notes"]
     result = analyse_table(cfg, read_table(shipped.with_name(f"{name}.bins.csv")))
     refit = build_set(cfg, result, config_name="x", date=cset.provenance["date"])
-    for key in ("C_1", "C_2"):
-        np.testing.assert_allclose(refit.surface[key], cset.surface[key], rtol=1e-6, atol=1e-9)
+    for key in ("C_1", "C_2", "C_1_cov", "C_2_cov"):  # the surfaces and their fit's covariance
+        np.testing.assert_allclose(refit.surface[key], cset.surface[key], rtol=1e-6, atol=1e-12)
 
 
 def test_shear_trend_finds_a_dependence_on_the_shear_rate() -> None:

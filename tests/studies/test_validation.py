@@ -141,3 +141,33 @@ def test_an_accuracy_table_of_another_study_is_refused(tmp_path: Path) -> None:
     short.write_text("run,heap\nx,demo\n")
     with pytest.raises(ConfigError, match=r"short.csv: column\(s\) \['duration_s', 'xbar_l', 'uncertainty', 'class'\] missing"):
         accuracy_cases(ACCURACY[0], short)
+
+
+def test_the_models_error_is_its_coefficients_errors_carried_through(tmp_path: Path) -> None:
+    from granmix.model import continuum
+    from granmix.model.coefficients import CoefficientSet, Validity, load_coefficients, save_coefficients
+
+    run = analysed(tmp_path, "r3", 0.45, 0.015, R_rho=3.0)
+    prov = {"source": "synthetic", "method": "closed form", "date": "2026-12-18", "engine": "none", "scene": "none"}
+    # C_1 known to +-0.01 and C_2 to +-0.02 everywhere: a constant set with its covariance
+    cs = CoefficientSet.polynomial([[-0.02]], [[0.15]], prov, Validity((1.0, 3.0), (0.5, 5.0), (0.0, 1.0)),
+                                   name="syn", covariance=(np.array([[1e-4]]), np.array([[4e-4]])))
+    path = save_coefficients(cs, tmp_path / "syn.yaml")
+    bare = save_coefficients(CoefficientSet.polynomial([[-0.02]], [[0.15]], prov, cs.validity, name="bare"),
+                             tmp_path / "bare.yaml")
+    row, plain = (validate_runs([run], [str(p)]).iloc[0] for p in (path, bare))
+
+    def xbar(C_1: float, C_2: float) -> float:
+        sol = continuum.solve_heap(np.array([1.5]), np.array([3.0]), np.array([0.1]), CoefficientSet.constant(C_1, C_2),
+                                   L=0.4, delta=0.015, d_s=0.002, q=0.002, warn=False)
+        return 0.5 + float(sol.offset[0])
+
+    d_1 = 0.5 * (xbar(-0.01, 0.15) - xbar(-0.03, 0.15))
+    d_2 = 0.5 * (xbar(-0.02, 0.17) - xbar(-0.02, 0.13))
+    assert row["xbar_l_model"] == pytest.approx(xbar(-0.02, 0.15))
+    assert row["xbar_l_model_se"] == pytest.approx(float(np.hypot(d_1, d_2)), rel=1e-9)
+    assert 0.005 < row["xbar_l_model_se"] < 0.05  # 0.01 in C_1 is worth about 0.02 in xbar_l here
+    assert np.isnan(plain["xbar_l_model_se"]) and plain["xbar_l_model"] == pytest.approx(row["xbar_l_model"])
+    shipped = validate_runs([run], ["granmix-chute-v2"]).iloc[0]
+    assert shipped["xbar_l_model_se"] > 0  # the shipped set carries its covariance
+    assert load_coefficients("granmix-chute-v2").has_errors

@@ -126,3 +126,14 @@ properties:
             type: array
             minItems: 1
             items: {type: array, minItems: 1, items: {type: number}}
+          C_1_cov:
+            description: >-
+              Optional covariance of C_1's coefficients from the fit that made them, flattened row-major
+              (K x K for K coefficients; dimensionless squared). With C_2_cov it gives the set's errors
+              (granmix validate's model error bars).
+            type: array
+            items: {type: array, items: {type: number}}
+          C_2_cov:
+            description: Optional covariance of C_2's coefficients, as C_1_cov.
+            type: array
+            items: {type: array, items: {type: number}}

@@ -188,4 +188,4 @@ def build_set(cfg: Mapping[str, Any], result: Mapping[str, Any], *, config_name:
             f"only the last step). Point fits: {table}."
         ),
     }
-    return CoefficientSet.polynomial(s1.a, s2.a, prov, validity, name=cfg["name"])
+    return CoefficientSet.polynomial(s1.a, s2.a, prov, validity, name=cfg["name"], covariance=(s1.cov, s2.cov))

@@ -174,5 +174,5 @@ def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_n
             f"(the fit alone from the committed bins table needs only the last step). Point fits: {points}."
         ),
     }
-    return CoefficientSet.polynomial(s1.a, s2.a, prov, validity, name=name)
+    return CoefficientSet.polynomial(s1.a, s2.a, prov, validity, name=name, covariance=(s1.cov, s2.cov))
 
