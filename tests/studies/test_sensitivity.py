@@ -129,29 +129,47 @@ def test_the_conventions_study_refuses_what_is_not_a_heap_run(tmp_path):
         measure_conventions([chute])
 
 
-def _finished_heap(tmp_path: Path, name: str, xbar: float, wall: float, ranks: int = 1, **feed: float) -> Path:
+def _finished_heap(tmp_path: Path, name: str, xbar: float, wall: float, ranks: int = 1, layer: dict | None = None,
+                   **feed: float) -> Path:
     from granmix.runs.rundir import render, write_metrics, write_run_record
 
     out = render("tiny", tmp_path / name, {"run": {"duration": 2}, "feed": feed} if feed else {"run": {"duration": 2}})
     write_run_record(out, {"wall_time_s": wall, "ranks": ranks, "steps": 1, "particles": 10})
-    write_metrics(out, {"xbar_l": xbar, "xbar_l_se": 0.01, "simulated_time_s": 2.0})
+    write_metrics(out, {"xbar_l": xbar, "xbar_l_se": 0.01, "simulated_time_s": 2.0, "flowing_layer": layer or {}})
     return out
 
 
 def test_the_heap_table_names_each_rows_factor_levels_and_its_cpu_time(tmp_path):
-    from granmix.studies.sensitivity.heap import COLUMNS, heap_table
+    from granmix.studies.sensitivity.heap import COLUMNS, KINEMATICS, heap_table
 
-    base = _finished_heap(tmp_path, "base", 0.6, wall=100.0, ranks=2)
+    layer = {"surface_angle_deg": 30.8, "delta_m": 0.0156, "surface_speed_m_s": 0.11, "threshold_m_s": 0.014}
+    base = _finished_heap(tmp_path, "base", 0.6, wall=100.0, ranks=2, layer=layer)
     high = _finished_heap(tmp_path, "high", 0.55, wall=50.0, drop_height=0.1)
     (high / "bench-cpu.json").write_text(json.dumps({"cpu_s": 61.5}))
     t = heap_table([("baseline", base), ("drop-0.1", high)])
-    assert list(t.columns) == list(COLUMNS) + ["feed.drop_height"]
+    assert list(t.columns) == list(COLUMNS) + list(KINEMATICS) + ["feed.drop_height"]
     assert list(t["feed.drop_height"]) == [0.03, 0.1]
     assert list(t["cpu_s"]) == [200.0, 61.5]  # wall time x ranks, or what the bench measured
     assert list(t["xbar_l"]) == [0.6, 0.55] and list(t["duration_s"]) == [2.0, 2.0]
+    # the analysis' flowing layer where it measured one, blank where not
+    assert t.loc[0, ["surface_angle_deg", "delta_m", "surface_speed_m_s"]].tolist() == [30.8, 0.0156, 0.11]
+    assert t.loc[1, list(KINEMATICS)].isna().all()
     # a run alone varies nothing, yet keeps the columns of the earlier table it joins
     alone = heap_table([("baseline", base)], ["feed.drop_height"])
-    assert list(alone.columns) == list(COLUMNS) + ["feed.drop_height"] and list(alone["feed.drop_height"]) == [0.03]
+    assert list(alone.columns) == list(COLUMNS) + list(KINEMATICS) + ["feed.drop_height"]
+    assert list(alone["feed.drop_height"]) == [0.03]
+
+
+def test_an_earlier_heap_table_without_the_kinematics_keeps_its_rows(tmp_path):
+    from granmix.studies.sensitivity.heap import COLUMNS, KINEMATICS, heap_table, keep_previous
+
+    old = tmp_path / "heap40.csv"
+    old.write_text(",".join(COLUMNS + ("feed.drop_height",)) + "\nbaseline,1.5,3,0.1,16,0.42,0.01,3000,0.03\n")
+    new = heap_table([("wall", _finished_heap(tmp_path, "w", 0.53, wall=10.0, layer={"surface_angle_deg": 28.7}))])
+    merged = keep_previous(new, old)
+    assert list(merged.columns[:len(COLUMNS) + len(KINEMATICS)]) == list(COLUMNS) + list(KINEMATICS)
+    assert merged["label"].tolist() == ["baseline", "wall"]
+    assert np.isnan(merged.loc[0, "surface_angle_deg"]) and merged.loc[1, "surface_angle_deg"] == 28.7
 
 
 def test_the_heap_table_refuses_runs_it_cannot_tabulate(tmp_path):
@@ -254,7 +272,7 @@ def test_an_earlier_screen_table_stands_for_the_runs_a_past_session_made(tmp_pat
 
 
 def test_an_earlier_heap_table_keeps_the_rows_not_measured_again(tmp_path):
-    from granmix.studies.sensitivity.heap import COLUMNS, heap_table, keep_previous
+    from granmix.studies.sensitivity.heap import COLUMNS, KINEMATICS, heap_table, keep_previous
 
     earlier = tmp_path / "heap40.csv"
     pd.DataFrame([
@@ -267,9 +285,10 @@ def test_an_earlier_heap_table_keeps_the_rows_not_measured_again(tmp_path):
     now = heap_table([("baseline", run)])
     merged = keep_previous(now, earlier)
     assert list(merged["label"]) == ["fixed-inlet", "baseline"]
-    assert list(merged.columns) == list(COLUMNS) + ["feed.drop_height"]
+    assert list(merged.columns) == list(COLUMNS) + list(KINEMATICS) + ["feed.drop_height"]
     assert list(merged["xbar_l"]) == [0.81, 0.6]  # the re-measured run replaces its old row
-    assert len(keep_previous(None, earlier)) == 2
+    alone = keep_previous(None, earlier)
+    assert len(alone) == 2 and list(alone.columns) == list(merged.columns)
     pd.DataFrame({"label": ["x"]}).to_csv(earlier, index=False)
     with pytest.raises(ConfigError, match=r"heap40.csv: column\(s\) .*'R_d'.* missing"):
         keep_previous(now, earlier)

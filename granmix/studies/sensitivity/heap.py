@@ -12,6 +12,7 @@ factor levels it ran with.
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 from collections.abc import Mapping, Sequence
@@ -24,9 +25,15 @@ from granmix.core.io import read_csv_table
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
-__all__ = ["COLUMNS", "heap_table", "grid_runs", "keep_previous"]
+__all__ = ["COLUMNS", "KINEMATICS", "heap_table", "grid_runs", "keep_previous"]
 
 COLUMNS: tuple[str, ...] = ("label", "R_d", "R_rho", "c_l", "duration_s", "xbar_l", "xbar_l_se", "cpu_s")
+
+#: The flowing layer's kinematics of each run, after :data:`COLUMNS` (``granmix analyse``'s
+#: ``flowing_layer`` record): the fitted surface angle (degrees), the layer's depth normal to
+#: the surface (m) and the surface speed (m/s). An earlier table without them keeps its rows
+#: (blank there).
+KINEMATICS: tuple[str, ...] = ("surface_angle_deg", "delta_m", "surface_speed_m_s")
 
 #: Fields that name a row rather than vary it (the key parameters have their own columns).
 _NOT_FACTORS = ("name", "species.R_d", "species.R_rho", "feed.c_l", "run.duration")
@@ -107,12 +114,13 @@ def heap_table(runs: Sequence[tuple[str, str | os.PathLike[str]]], fields: Seque
             "label": label, "R_d": get_field(scene, "species.R_d"), "R_rho": get_field(scene, "species.R_rho"),
             "c_l": get_field(scene, "feed.c_l"), "duration_s": float(metrics["simulated_time_s"]),
             "xbar_l": metrics["xbar_l"], "xbar_l_se": metrics["xbar_l_se"], "cpu_s": round(_cpu_s(d, run), 1),
+            **{k: (metrics.get("flowing_layer") or {}).get(k, math.nan) for k in KINEMATICS},
         }
         for f in factors:
             value = flat.get(f)  # absent: the run did not set it (an optional field)
             row[f] = json.dumps(value, sort_keys=True) if isinstance(value, list) else value
         rows.append(row)
-    return pd.DataFrame(rows, columns=list(COLUMNS) + factors)
+    return pd.DataFrame(rows, columns=list(COLUMNS) + list(KINEMATICS) + factors)
 
 
 def keep_previous(table: "pd.DataFrame | None", path: str | os.PathLike[str]) -> "pd.DataFrame":
@@ -132,11 +140,16 @@ def keep_previous(table: "pd.DataFrame | None", path: str | os.PathLike[str]) ->
 
     old = read_csv_table(path, COLUMNS, what="earlier heap table", writer="a table `granmix sensitivity heap40` wrote")
     if table is None or table.empty:
-        return old
-    key = ["label", "R_d", "R_rho", "c_l"]
-    new_keys = {tuple(float(v) if k != "label" else str(v) for k, v in zip(key, r)) for r in table[key].itertuples(index=False)}
-    keep = [tuple(float(v) if k != "label" else str(v) for k, v in zip(key, r)) not in new_keys
-            for r in old[key].itertuples(index=False)]
-    merged = pd.concat([old[keep], table], ignore_index=True)
-    factors = [c for c in merged.columns if c not in COLUMNS]
-    return merged[list(COLUMNS) + sorted(factors)]
+        merged = old
+    else:
+        key = ["label", "R_d", "R_rho", "c_l"]
+        new_keys = {tuple(float(v) if k != "label" else str(v) for k, v in zip(key, r))
+                    for r in table[key].itertuples(index=False)}
+        keep = [tuple(float(v) if k != "label" else str(v) for k, v in zip(key, r)) not in new_keys
+                for r in old[key].itertuples(index=False)]
+        merged = pd.concat([old[keep], table], ignore_index=True)
+    for k in KINEMATICS:  # an earlier table may predate them
+        if k not in merged.columns:
+            merged[k] = math.nan
+    factors = [c for c in merged.columns if c not in COLUMNS and c not in KINEMATICS]
+    return merged[list(COLUMNS) + list(KINEMATICS) + sorted(factors)]
