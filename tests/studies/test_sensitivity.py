@@ -292,3 +292,25 @@ def test_an_earlier_heap_table_keeps_the_rows_not_measured_again(tmp_path):
     pd.DataFrame({"label": ["x"]}).to_csv(earlier, index=False)
     with pytest.raises(ConfigError, match=r"heap40.csv: column\(s\) .*'R_d'.* missing"):
         keep_previous(now, earlier)
+
+
+def test_the_angle_screen_is_the_source_heap_cut_to_10_cm_one_factor_per_series():
+    from granmix.grids.cases import load_grid
+
+    grid = load_grid("workflow/config/angle-screen.yaml")
+    levels = {"wall-0.25": ("contacts", "friction_wall", 0.25), "rolling-0.02": ("contacts", "rolling_friction", 0.02),
+              "wall-0": ("contacts", "friction_wall", 0.0),
+              "no-tangential-damping": ("contacts", "tangential_damping", 0.0),
+              "kt-1": ("contacts", "kt_over_kn", 1.0), "limit-force": ("contacts", "limit_force", True),
+              "restitution-delivered": ("contacts", "restitution_target", "delivered"),
+              "steps-50": ("run", "steps_per_collision", 50)}
+    assert [s.name for s in grid.series] == ["baseline", *levels]
+    (base,) = grid.series_named("baseline").cases
+    assert (base.get("geometry.width"), base.get("geometry.gap"), base.get("species.R_d"), base.get("species.R_rho"),
+            base.get("feed.c_l"), base.get("run.duration")) == (0.1, 0.015, 1.5, 2, 0.1, 4)
+    for name, (part, key, value) in levels.items():
+        (case,) = grid.series_named(name).cases
+        assert case.scene[part][key] == value and base.scene[part][key] != value
+        other = {k: dict(v) if isinstance(v, dict) else v for k, v in case.scene.items()}
+        other[part] = {**other[part], key: base.scene[part][key]}
+        assert other == base.scene, name  # nothing else differs from the baseline
