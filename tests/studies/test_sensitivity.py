@@ -192,7 +192,8 @@ def test_the_confirmation_grid_is_the_anchors_in_the_40_cm_heap_one_series_per_l
     from granmix.grids.cases import load_grid
 
     grid = load_grid("workflow/config/fidelity-heap.yaml")
-    assert [s.name for s in grid.series] == ["baseline", "drop-0.15", "rolling-0.02", "wall-0.25"]
+    assert [s.name for s in grid.series] == ["baseline", "drop-0.15", "rolling-0.02", "wall-0.25",
+                                             "no-tangential-damping", "kt-1"]
     for s in grid.series:
         assert sorted(c.get("species.R_rho") for c in s.cases) == [1, 2, 3]
         for c in s.cases:
@@ -204,8 +205,12 @@ def test_the_confirmation_grid_is_the_anchors_in_the_40_cm_heap_one_series_per_l
     assert {c.get("contacts.friction_wall") for c in grid.series_named("wall-0.25").cases} == {0.25}
     # every series but its own factor is the baseline: the same scene fields elsewhere
     base = {c.get("species.R_rho"): c.scene for c in grid.series_named("baseline").cases}
+    assert {c.get("contacts.tangential_damping") for c in grid.series_named("no-tangential-damping").cases} == {0.0}
+    assert {c.get("contacts.kt_over_kn") for c in grid.series_named("kt-1").cases} == {1.0}
     for name, (part, key) in {"drop-0.15": ("feed", "drop_height"), "rolling-0.02": ("contacts", "rolling_friction"),
-                              "wall-0.25": ("contacts", "friction_wall")}.items():
+                              "wall-0.25": ("contacts", "friction_wall"),
+                              "no-tangential-damping": ("contacts", "tangential_damping"),
+                              "kt-1": ("contacts", "kt_over_kn")}.items():
         for c in grid.series_named(name).cases:
             other = {k: dict(v) if isinstance(v, dict) else v for k, v in c.scene.items()}
             other[part] = {**other[part], key: base[c.get("species.R_rho")][part][key]}

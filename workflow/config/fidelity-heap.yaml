@@ -9,6 +9,10 @@
 #                 (main effect +0.006 +- 0.005 at R_rho 2, +0.008 +- 0.004 at R_rho 3)
 #   wall-0.25     contacts.friction_wall 0.25 instead of 0.5: the one screened factor that
 #                 leans to sinking at both points (-0.005 +- 0.005, -0.006 +- 0.004)
+#   no-tangential-damping, kt-1
+#                 contacts.tangential_damping 0 instead of 1, contacts.kt_over_kn 1 instead of
+#                 2/7: the two unstated choices that lower the heap's angle, by 1.3 degrees each
+#                 in the 10 cm angle screen (workflow/config/angle-screen.yaml)
 #
 # The inlet speed has no series: at rest and at 0.1 m/s the feed region could not place the
 # study's feed rate, and the scene check now refuses inlet speeds below about 0.16 m/s
@@ -47,6 +51,16 @@ series:
       species.R_rho: [1, 2, 3]
   - name: wall-0.25
     overrides: {contacts: {friction_wall: 0.25}}
+    product:
+      species.R_d: [1.5]
+      species.R_rho: [1, 2, 3]
+  - name: no-tangential-damping
+    overrides: {contacts: {tangential_damping: 0.0}}
+    product:
+      species.R_d: [1.5]
+      species.R_rho: [1, 2, 3]
+  - name: kt-1
+    overrides: {contacts: {kt_over_kn: 1.0}}
     product:
       species.R_d: [1.5]
       species.R_rho: [1, 2, 3]
