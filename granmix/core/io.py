@@ -293,3 +293,34 @@ def read_csv_table(path: str | os.PathLike[str], columns: Sequence[str], *, what
     if missing:
         raise ConfigError(f"{p}: column(s) {missing} missing; allowed: {writer}")
     return table
+
+
+def replace_rows(old: "pd.DataFrame", new: "pd.DataFrame | None", key: Sequence[str],
+                 columns: Sequence[str] | None = None) -> "pd.DataFrame":
+    """The rows of an earlier table that ``new`` does not measure again, then ``new``'s rows.
+
+    A row of ``old`` is dropped when a row of ``new`` has the same values in ``key``
+    (numbers compared as floats, so ``2`` read from one table matches ``2.0`` of the
+    other; anything else as text); the kept rows keep their order. ``columns`` selects
+    and orders the result's columns (default: every column of either table, a row's
+    missing ones empty). ``new`` may be ``None``.
+
+    >>> import pandas as pd
+    >>> old = pd.DataFrame({"case": ["a", "b"], "x": [1.0, 2.0]})
+    >>> replace_rows(old, pd.DataFrame({"case": ["b", "c"], "x": [5.0, 6.0]}), ["case"])["x"].tolist()
+    [1.0, 5.0, 6.0]
+    """
+    import pandas as pd
+
+    if new is None or new.empty:
+        return (old[list(columns)] if columns is not None else old).reset_index(drop=True)
+
+    def keys(t: "pd.DataFrame") -> "pd.Series":
+        parts = [t[k].astype(float).map(repr) if pd.api.types.is_numeric_dtype(t[k]) else t[k].astype(str)
+                 for k in key]
+        return pd.concat(parts, axis=1).agg("\x1f".join, axis=1)
+
+    kept = old[~keys(old).isin(set(keys(new)))]
+    if columns is not None:
+        kept, new = kept[list(columns)], new[list(columns)]
+    return pd.concat([kept, new], ignore_index=True)

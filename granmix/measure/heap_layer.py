@@ -405,9 +405,7 @@ def keep_previous_bins(table: "pd.DataFrame | None", path: str | Path) -> "pd.Da
         When the earlier table cannot be read, lacks a column of :data:`HEAP_TABLE_COLUMNS`,
         or holds a row whose ``role`` is not ``heap`` (a chute table).
     """
-    import pandas as pd
-
-    from granmix.core.io import read_csv_table
+    from granmix.core.io import read_csv_table, replace_rows
 
     old = read_csv_table(path, HEAP_TABLE_COLUMNS, what="earlier heap bins table",
                          writer="a table `granmix calibrate measure-heap` wrote",
@@ -416,7 +414,5 @@ def keep_previous_bins(table: "pd.DataFrame | None", path: str | Path) -> "pd.Da
     if roles:
         raise ConfigError(f"{path}: role {roles[0]!r} in column role; allowed: 'heap' "
                           "(a chute table's bins do not join a heap calibration)")
-    if table is None or table.empty:
-        return old[list(HEAP_TABLE_COLUMNS)]
-    kept = old[~old["case"].isin(set(table["case"].astype(str)))]
-    return pd.concat([kept[list(HEAP_TABLE_COLUMNS)], table[list(HEAP_TABLE_COLUMNS)]], ignore_index=True)
+    new = None if table is None else table.astype({"case": str})
+    return replace_rows(old, new, ["case"], HEAP_TABLE_COLUMNS)

@@ -45,6 +45,27 @@ PROVENANCE_FIELDS = ("source", "method", "date", "engine", "scene")
 GRID_INTERPOLATION = "spline-ln"
 
 
+def log_basis(R_d: np.ndarray | float, R_rho: np.ndarray | float, shape: tuple[int, int]) -> np.ndarray:
+    """The polynomial surface's basis ``(ln R_d)^i (ln R_rho)^j`` (dimensionless).
+
+    Parameters
+    ----------
+    R_d, R_rho : array_like
+        Size and density ratios (broadcast together).
+    shape : (I, J)
+        Shape of the coefficient matrix: powers ``i < I`` of ``ln R_d``, ``j < J`` of ``ln R_rho``.
+
+    Returns
+    -------
+    ndarray
+        The broadcast shape plus a last axis of ``I J`` terms, row-major in ``(i, j)``: the
+        order of a flattened coefficient matrix and of its covariance.
+    """
+    lx, ly = (np.log(np.asarray(v, dtype=float)) for v in np.broadcast_arrays(R_d, R_rho))
+    I, J = shape
+    return np.stack([lx**i * ly**j for i in range(I) for j in range(J)], axis=-1)
+
+
 @dataclass(frozen=True)
 class Validity:
     """Closed ranges over which a coefficient set was calibrated.
@@ -349,11 +370,9 @@ class CoefficientSet:
             nan = np.full(Rd.shape, np.nan)
             return nan, nan.copy()
         assert self._poly_cov is not None
-        lx, ly = np.log(Rd), np.log(Rr)
         out = []
         for a, cov in zip(self._poly, self._poly_cov):
-            I, J = a.shape
-            phi = np.stack([lx**i * ly**j for i in range(I) for j in range(J)], axis=-1)
+            phi = log_basis(Rd, Rr, a.shape)
             out.append(np.sqrt(np.maximum(np.einsum("...i,ij,...j->...", phi, cov, phi), 0.0)))
         return out[0], out[1]
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from granmix.model.coefficients import CoefficientSet, Validity, load_coefficients, save_coefficients, schema_path
+from granmix.model.coefficients import CoefficientSet, Validity, load_coefficients, log_basis, save_coefficients, schema_path
 from granmix.core.errors import ConfigError, ModelError, ValidityRangeWarning
 
 PROV = {"source": "synthetic test set", "method": "closed form", "date": "2026-12-13", "engine": "none", "scene": "none"}
@@ -179,6 +179,18 @@ def test_schema_describes_every_field_and_forbids_extras():
     doc["extra"] = 1
     with pytest.raises(ConfigError, match="Additional properties"):
         CoefficientSet.from_dict(doc)
+
+
+def test_the_surface_basis_is_the_one_the_set_evaluates_with():
+    # one basis serves the set's values, its errors and the calibration's fit
+    a = np.array([[0.1, -0.2, 0.05], [0.3, 0.02, -0.01]])
+    rd, rr = np.meshgrid([1.0, 1.5, 3.0], [0.5, 1.0, 4.0], indexing="ij")
+    phi = log_basis(rd, rr, a.shape)
+    assert phi.shape == (3, 3, 6)
+    np.testing.assert_allclose(phi[..., 0], 1.0)
+    np.testing.assert_allclose(phi[..., 4], np.log(rd) * np.log(rr))  # i = 1, j = 1
+    cs = CoefficientSet.polynomial(a, [[0.0]], PROV, Validity((1.0, 3.0), (0.5, 5.0), (0.0, 1.0)))
+    np.testing.assert_allclose(phi @ a.ravel(), cs.evaluate(rd, rr)[0], rtol=1e-13)
 
 
 def test_a_set_with_its_fits_covariance_gives_closed_form_errors_and_round_trips(tmp_path):

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from granmix.core.errors import AnalysisError, ConfigError
+from granmix.model.coefficients import log_basis
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -243,14 +244,9 @@ class Surface:
     chi2: float
     dof: int
 
-    def _design(self, R_d: np.ndarray, R_rho: np.ndarray) -> np.ndarray:
-        lx, ly = np.log(np.asarray(R_d, float)), np.log(np.asarray(R_rho, float))
-        I, J = self.a.shape
-        return np.stack([lx**i * ly**j for i in range(I) for j in range(J)], axis=-1)
-
     def predict(self, R_d: np.ndarray | float, R_rho: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """Value and standard error of the surface at the given ratios."""
-        X = self._design(np.asarray(R_d), np.asarray(R_rho))
+        X = log_basis(R_d, R_rho, self.a.shape)
         val = X @ self.a.ravel()
         err = np.sqrt(np.einsum("...i,ij,...j->...", X, self.cov, X))
         return val, err
@@ -277,8 +273,7 @@ def fit_surface_poly(
                 f"surface.degree_{name} = {deg}: the grid has only {np.unique(axis).size} value(s) of {name}; "
                 f"the degree must be at most {np.unique(axis).size - 1}"
             )
-    lx, ly = np.log(R_d), np.log(R_rho)
-    X = np.stack([lx**i * ly**j for i in range(degree_R_d + 1) for j in range(degree_R_rho + 1)], axis=1)
+    X = log_basis(R_d, R_rho, (degree_R_d + 1, degree_R_rho + 1))
     beta, cov, chi2 = _wls(X, np.asarray(value, float), np.asarray(error, float))
     dof = R_d.size - X.shape[1]
     if dof > 0:

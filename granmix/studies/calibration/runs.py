@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from granmix.core.errors import AnalysisError, ConfigError
-from granmix.core.io import write_text_atomic
+from granmix.core.io import replace_rows, write_text_atomic
 from granmix.studies.calibration.config import cases
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -144,15 +144,12 @@ def keep_previous(cfg: Mapping[str, Any], table: "pd.DataFrame", previous: "pd.D
         When the earlier table holds a case that is not one of this calibration's
         (naming the table, the case and the calibration).
     """
-    import pandas as pd
-
     ids = {c.id for c in cases(cfg)}
     stray = sorted(set(previous["case"].astype(str)) - ids)
     if stray:
         raise ConfigError(f"{source}: case {stray[0]!r} is not a case of calibration {cfg['name']}; allowed: the "
                           "cases of `granmix calibrate plan CONFIG --list`")
-    kept = previous[~previous["case"].astype(str).isin(set(table["case"].astype(str)))]
-    return pd.concat([kept[list(table.columns)], table], ignore_index=True)
+    return replace_rows(previous.astype({"case": str}), table.astype({"case": str}), ["case"], list(table.columns))
 
 
 def read_costs(path: str | Path) -> "pd.DataFrame":

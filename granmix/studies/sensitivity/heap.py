@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from granmix.core.errors import AnalysisError, ConfigError
-from granmix.core.io import read_csv_table
+from granmix.core.io import read_csv_table, replace_rows
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -136,18 +136,8 @@ def keep_previous(table: "pd.DataFrame | None", path: str | os.PathLike[str]) ->
     ConfigError
         When the earlier table cannot be read or lacks a column of :data:`COLUMNS`.
     """
-    import pandas as pd
-
     old = read_csv_table(path, COLUMNS, what="earlier heap table", writer="a table `granmix sensitivity heap40` wrote")
-    if table is None or table.empty:
-        merged = old
-    else:
-        key = ["label", "R_d", "R_rho", "c_l"]
-        new_keys = {tuple(float(v) if k != "label" else str(v) for k, v in zip(key, r))
-                    for r in table[key].itertuples(index=False)}
-        keep = [tuple(float(v) if k != "label" else str(v) for k, v in zip(key, r)) not in new_keys
-                for r in old[key].itertuples(index=False)]
-        merged = pd.concat([old[keep], table], ignore_index=True)
+    merged = replace_rows(old, table, ["label", "R_d", "R_rho", "c_l"])
     for k in KINEMATICS:  # an earlier table may predate them
         if k not in merged.columns:
             merged[k] = math.nan
