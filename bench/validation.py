@@ -29,6 +29,7 @@ import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 
 from granmix.model.coefficients import CoefficientSet, load_coefficients, save_coefficients, shipped_or_path  # noqa: E402
 from granmix.studies.validation import validate_runs  # noqa: E402
@@ -46,8 +47,8 @@ def _without_errors(name: str, out_dir: Path) -> str:
     return str(save_coefficients(bare, out_dir / f"{name}.yaml"))
 
 
-def _timed(sets: list[str], previous: Path, repeat: int) -> tuple[float, "object"]:
-    best, table = float("inf"), None
+def _timed(sets: list[str], previous: Path, repeat: int) -> tuple[float, pd.DataFrame]:
+    best, table = float("inf"), pd.DataFrame()
     for _ in range(repeat):
         t0 = time.perf_counter()
         with warnings.catch_warnings():
