@@ -309,7 +309,7 @@ def test_the_angle_screen_is_the_source_heap_cut_to_10_cm_one_factor_per_series(
               "kt-1": ("contacts", "kt_over_kn", 1.0), "limit-force": ("contacts", "limit_force", True),
               "restitution-delivered": ("contacts", "restitution_target", "delivered"),
               "steps-50": ("run", "steps_per_collision", 50)}
-    assert [s.name for s in grid.series] == ["baseline", *levels]
+    assert [s.name for s in grid.series] == ["baseline", *levels, "seed-2", "tangential-both"]
     (base,) = grid.series_named("baseline").cases
     assert (base.get("geometry.width"), base.get("geometry.gap"), base.get("species.R_d"), base.get("species.R_rho"),
             base.get("feed.c_l"), base.get("run.duration")) == (0.1, 0.015, 1.5, 2, 0.1, 4)
@@ -319,3 +319,9 @@ def test_the_angle_screen_is_the_source_heap_cut_to_10_cm_one_factor_per_series(
         other = {k: dict(v) if isinstance(v, dict) else v for k, v in case.scene.items()}
         other[part] = {**other[part], key: base.scene[part][key]}
         assert other == base.scene, name  # nothing else differs from the baseline
+    (seed,) = grid.series_named("seed-2").cases
+    assert seed.scene["run"]["seed"] != base.scene["run"]["seed"]
+    assert {**seed.scene, "run": {**seed.scene["run"], "seed": base.scene["run"]["seed"]}} == base.scene
+    (both,) = grid.series_named("tangential-both").cases
+    assert (both.scene["contacts"]["tangential_damping"], both.scene["contacts"]["kt_over_kn"]) == (0.0, 1.0)
+    assert {**both.scene, "contacts": base.scene["contacts"]} == base.scene

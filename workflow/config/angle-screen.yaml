@@ -6,7 +6,8 @@
 # the source study's heap cut to 10 cm (its 1.5 cm gap, bottom angle, particles and feed rate),
 # filled for 4 s, one factor changed per series. The first three series repeat the 40 cm
 # levels, so the small heap's angles can be checked against the large heap's before the
-# others are read.
+# others are read. Two series come after the one-factor ones: the baseline with another seed
+# (the angle's own scatter) and the two tangential choices together (whether their shifts add).
 #
 #   granmix cases workflow/config/angle-screen.yaml --plan
 #   snakemake --configfile workflow/config/angle-screen.yaml --cores 2
@@ -48,4 +49,10 @@ series:
     points: [{species.R_rho: 2}]
   - name: steps-50
     overrides: {run: {steps_per_collision: 50}}
+    points: [{species.R_rho: 2}]
+  - name: seed-2
+    overrides: {run: {seed: 2}}
+    points: [{species.R_rho: 2}]
+  - name: tangential-both
+    overrides: {contacts: {tangential_damping: 0.0, kt_over_kn: 1.0}}
     points: [{species.R_rho: 2}]
