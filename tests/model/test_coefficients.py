@@ -242,7 +242,7 @@ def test_a_malformed_covariance_is_refused(cov_1, cov_2, message):
 
 
 def test_the_shipped_sets_carry_their_fits_covariance():
-    for name in ("granmix-chute-v1", "granmix-chute-v2"):
+    for name in ("granmix-chute-v1", "granmix-chute-v2", "granmix-chute-v3"):
         cs = load_coefficients(name)
         se1, se2 = cs.evaluate_se(1.5, 3.0)
         assert cs.has_errors and 0.0 < se1 < 0.05 and 0.0 < se2 < 0.1

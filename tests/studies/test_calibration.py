@@ -210,7 +210,8 @@ def test_cases_have_stable_ids_and_the_planned_count() -> None:
 
 
 @pytest.mark.parametrize("name, config", [("granmix-chute-v1", "calibration-quick.yaml"),
-                                          ("granmix-chute-v2", "calibration.yaml")])
+                                          ("granmix-chute-v2", "calibration.yaml"),
+                                          ("granmix-chute-v3", "calibration-v3.yaml")])
 def test_case_ids_are_the_ones_the_shipped_tables_are_keyed_on(name: str, config: str) -> None:
     """The ids of ``cases()`` must not change: the shipped bins and costs tables name them."""
     cs = {c.id: c for c in cases(load_calibration(REPO / "workflow" / "config" / config))}
@@ -270,7 +271,8 @@ def test_shipped_configurations_are_valid(name: str) -> None:
 
 
 @pytest.mark.parametrize("name, config", [("granmix-chute-v1", "calibration-quick.yaml"),
-                                          ("granmix-chute-v2", "calibration.yaml")])
+                                          ("granmix-chute-v2", "calibration.yaml"),
+                                          ("granmix-chute-v3", "calibration-v3.yaml")])
 def test_shipped_set_loads_and_refits_from_its_bins_table(name: str, config: str) -> None:
     shipped = SHIPPED.with_name(f"{name}.yaml")
     cset = load_coefficients(shipped)

@@ -59,14 +59,15 @@ def test_validate_writes_its_table_rms_and_figure(tmp_path: Path) -> None:
     runs = [analysed(tmp_path, f"r{k}", x, 0.015, R_rho=r) for k, (x, r) in enumerate([(0.8, 1.0), (0.55, 2.0)])]
     assert main(["validate", *map(str, runs), "-o", str(tmp_path / "val")]) == 0
     cases = pd.read_csv(tmp_path / "val" / "cases.csv")
-    assert set(cases["coefficients"]) == {"granmix-chute-v1", "granmix-chute-v2"} and len(cases) == 4
+    shipped = {"granmix-chute-v1", "granmix-chute-v2", "granmix-chute-v3"}
+    assert set(cases["coefficients"]) == shipped and len(cases) == 2 * len(shipped)
     assert {"case", "scene", "R_d", "R_rho", "c_l", "duration_s", "xbar_l_dem", "xbar_l_dem_se", "xbar_l_model",
             "coefficients", "delta_m"} <= set(cases.columns)
     assert (tmp_path / "val" / "validation.png").stat().st_size > 10_000
-    assert len(pd.read_csv(tmp_path / "val" / "rms.csv")) == 4
+    assert len(pd.read_csv(tmp_path / "val" / "rms.csv")) == 2 * len(shipped)
     cross = pd.read_csv(tmp_path / "val" / "crossings.csv")  # both runs rise: no DEM crossing, a model one each
     assert {"R_d", "c_l", "R_rho_dem", "R_rho_dem_lo", "R_rho_dem_hi", "R_rho_model"} <= set(cross.columns)
-    assert list(cross["note"]) == ["all rising", "all rising"] and np.all(cross["R_rho_model"] > 2)
+    assert list(cross["note"]) == ["all rising"] * len(shipped) and np.all(cross["R_rho_model"] > 2)
     # a later session: the run directories are gone, the table carries the cases, and both profiles run
     for d in runs:
         shutil.rmtree(d)
