@@ -67,3 +67,20 @@ def test_case_id_normalises_numbers_unless_asked_not_to() -> None:
     assert len(case_id({})) == 10
     with pytest.raises(ValueError):
         case_id({}, numbers="int")
+
+
+def test_replace_rows_keeps_the_earlier_rows_a_new_measurement_does_not_replace() -> None:
+    import pandas as pd
+
+    # R_rho 2 read as an integer in one table and 2.0 in the other is the same row
+    old = pd.DataFrame({"label": ["a", "a", "b"], "R_rho": [1, 2, 2], "x": [0.1, 0.2, 0.3], "old_only": [1, 2, 3]})
+    new = pd.DataFrame({"label": ["a", "c"], "R_rho": [2.0, 1.0], "x": [0.9, 0.8], "new_only": [7, 8]})
+    merged = io.replace_rows(old, new, ["label", "R_rho"])
+    assert list(zip(merged["label"], merged["x"])) == [("a", 0.1), ("b", 0.3), ("a", 0.9), ("c", 0.8)]
+    assert set(merged.columns) == {"label", "R_rho", "x", "old_only", "new_only"}  # the union, gaps empty
+    assert merged["new_only"].isna().tolist() == [True, True, False, False]
+    picked = io.replace_rows(old, new, ["label", "R_rho"], ["x", "label"])
+    assert list(picked.columns) == ["x", "label"] and len(picked) == 4
+    # nothing measured now: the earlier table as it was (its selected columns)
+    assert io.replace_rows(old, None, ["label"], ["x"])["x"].tolist() == [0.1, 0.2, 0.3]
+    assert io.replace_rows(old, new.iloc[:0], ["label"]).equals(old)
