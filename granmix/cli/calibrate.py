@@ -241,7 +241,7 @@ def register(subparsers: Any) -> None:
     q.add_argument("--name", default=None, help="the set's name (default: the output file's stem)")
     q.add_argument("--check-series", action="append", metavar="SERIES",
                    help="a series whose cases check the heap width instead of joining the fit (repeatable; "
-                        "default: check-40cm)")
+                        "default: check-40cm and check-40cm-map)")
     q.add_argument("--degree-R-d", type=int, default=1, help="highest power of ln R_d in the surfaces (default 1)")
     q.add_argument("--degree-R-rho", type=int, default=1, help="highest power of ln R_rho in the surfaces (default 1)")
     q.add_argument("--report", metavar="DIR", default=None,

@@ -292,7 +292,11 @@ def test_the_heap_calibration_grid_covers_4x4_points_at_two_feeds_and_checks_its
         assert sorted({c.get("species.R_rho") for c in s.cases}) == [1, 2, 3, 4]
         assert {c.get("geometry.width") for c in s.cases} == {0.2}
     check = g.series_named("check-40cm")
-    assert {(c.get("geometry.width"), c.get("species.R_rho")) for c in check.cases} == {(0.4, 1), (0.4, 3)}
+    assert {(c.get("geometry.width"), c.get("species.R_rho")) for c in check.cases} == {(0.4, 1)}
+    # the other two full-width checks are the 40 cm map's own runs: same scene, same ids
+    shared = g.series_named("check-40cm-map")
+    assert {(c.get("geometry.width"), c.get("species.R_rho")) for c in shared.cases} == {(0.4, 2), (0.4, 3)}
+    assert set(shared.ids) <= set(load_grid(CONFIGS / "map40.yaml").cases)
     assert all(c.get("run.retire") == {"interval": 1, "depth": 4, "skin": 2} for c in g.cases.values())
     _, totals = plan_grid(g, list(g.series))
     assert totals["as configured"] < 15 < totals["plain"]  # within the study's 30 core-hours, the map besides

@@ -21,7 +21,7 @@ from granmix.core.errors import ConfigError
 from granmix.grids.cases import load_grid
 from granmix.measure.heap_layer import HEAP_TABLE_COLUMNS
 from granmix.model.coefficients import load_coefficients
-from granmix.studies.calibration.heap import analyse_heap_table, assign_roles, width_checks
+from granmix.studies.calibration.heap import CHECK_SERIES, analyse_heap_table, assign_roles, width_checks
 from granmix.studies.calibration.runs import write_table
 
 REPO = Path(__file__).resolve().parents[2]
@@ -44,7 +44,7 @@ def synthetic_bins(grid, rng: np.random.Generator, *, check_shift: float = 0.0, 
     """Bins of every case of ``grid``; the check series' bins shifted by ``check_shift`` in y."""
     rows = []
     for series in grid.series:
-        shift = check_shift if series.name == "check-40cm" else 0.0
+        shift = check_shift if series.name in CHECK_SERIES else 0.0
         c_feed = series.cases[0].scene["feed"]["c_l"]
         for case in series.cases:
             R_d, R_rho = case.params["species.R_d"], case.params["species.R_rho"]
@@ -65,15 +65,15 @@ def synthetic_bins(grid, rng: np.random.Generator, *, check_shift: float = 0.0, 
 def test_the_heap_fit_recovers_known_surfaces_and_the_width_check_agrees(grid) -> None:
     table = assign_roles(grid, synthetic_bins(grid, np.random.default_rng(3)))
     assert set(table.loc[table["R_d"] == 1.25, "role"]) == {"fit"}
-    assert (table["role"] == "check").sum() == 2 * 24  # the two full-width cases
+    assert (table["role"] == "check").sum() == 3 * 24  # the three full-width cases
     result = analyse_heap_table(table)
     s1, s2 = result["surfaces"]
     assert s1.a[1, 0] == pytest.approx(0.3, abs=0.02) and s1.a[0, 1] == pytest.approx(-0.15, abs=0.02)
     assert s2.a[0, 1] == pytest.approx(0.1, abs=0.03)
     fits = result["fits"]
-    assert len(fits[fits["role"] == "fit"]) == 16 and len(fits[fits["role"] == "check"]) == 2
+    assert len(fits[fits["role"] == "fit"]) == 16 and len(fits[fits["role"] == "check"]) == 3
     widths = result["widths"]
-    assert list(zip(widths["R_d"], widths["R_rho"])) == [(1.5, 1.0), (1.5, 3.0)]
+    assert list(zip(widths["R_d"], widths["R_rho"])) == [(1.5, 1.0), (1.5, 2.0), (1.5, 3.0)]
     # the same truth at both widths: z is a standard normal draw (|z| <= 2, `agree`, in 95 % of draws)
     assert (widths["z"].abs() < 3).all(), widths
     for r in widths.itertuples():  # both widths give the truth at c_l = 0.1 within their errors
@@ -84,7 +84,7 @@ def test_the_heap_fit_recovers_known_surfaces_and_the_width_check_agrees(grid) -
 def test_a_full_width_heap_that_segregates_otherwise_fails_the_width_check(grid) -> None:
     table = assign_roles(grid, synthetic_bins(grid, np.random.default_rng(4), check_shift=0.03))
     widths = analyse_heap_table(table)["widths"]
-    assert widths["agree"].tolist() == [False, False] and (widths["z"] > 2).all()
+    assert widths["agree"].tolist() == [False, False, False] and (widths["z"] > 2).all()
 
 
 def test_width_check_without_its_fit_point_is_listed_undecided() -> None:
@@ -104,7 +104,7 @@ def test_fit_heap_writes_a_set_with_provenance_and_the_check_tables(grid, tmp_pa
     out = tmp_path / "granmix-heap-test.yaml"
     assert main(["calibrate", "fit-heap", str(GRID), str(tmp_path / "bins.csv"), "-o", str(out), "--report",
                  str(tmp_path / "report"), "--date", "2026-12-18"]) == 0
-    assert re.search(r"width check: [0-2] of 2 full-width point\(s\) agree within 2 errors", capsys.readouterr().out)
+    assert re.search(r"width check: [0-3] of 3 full-width point\(s\) agree within 2 errors", capsys.readouterr().out)
     cset = load_coefficients(str(out))
     assert cset.name == "granmix-heap-test"
     assert cset.validity.R_d == (1.25, 2.5) and cset.validity.R_rho == (1.0, 4.0)

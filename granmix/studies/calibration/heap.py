@@ -11,7 +11,7 @@ provenance (:func:`build_heap_set`).
 
 The grid file (``workflow/config/heap-calibration.yaml``) says which case belongs to
 which series; the bins of a case carry its id. Cases of the *check* series (by default
-``check-40cm``: the same points in the full-width heap) are not fitted into the surfaces;
+``check-40cm`` and ``check-40cm-map``: fitted points in the full-width heap) are not fitted into the surfaces;
 :func:`width_checks` compares each with the fit of its point, because the grid's heaps are
 half the source study's width and that choice has to be shown harmless.
 """
@@ -31,8 +31,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["CHECK_SERIES", "WIDTH_CHECK_C_L", "assign_roles", "analyse_heap_table", "width_checks", "build_heap_set"]
 
-#: The series whose cases check the grid's heap width instead of joining the fit.
-CHECK_SERIES: tuple[str, ...] = ("check-40cm",)
+#: The series whose cases check the grid's heap width instead of joining the fit: a case
+#: run for the check alone, and two the 40 cm map shares (same overrides, same ids).
+CHECK_SERIES: tuple[str, ...] = ("check-40cm", "check-40cm-map")
 
 #: The local large-particle concentration at which :func:`width_checks` compares the
 #: two widths' ``y = w_l / (gamma_dot d_s)`` (dimensionless): the feed the study's
@@ -170,7 +171,8 @@ def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_n
         "notes": (
             f"Width check at local c_l = {WIDTH_CHECK_C_L:g}, full-width heap against the fit: {widths}. "
             f"Regenerate: snakemake --configfile {grid_name} --cores 2 && granmix calibrate measure-heap "
-            f"results/{grid.name}/cases/* -o {bins} && granmix calibrate fit-heap {grid_name} {bins} -o {name}.yaml "
+            f"results/{grid.name}/cases/* (a check case another grid shares: from that grid's results) -o {bins} "
+            f"&& granmix calibrate fit-heap {grid_name} {bins} -o {name}.yaml "
             f"(the fit alone from the committed bins table needs only the last step). Point fits: {points}."
         ),
     }
