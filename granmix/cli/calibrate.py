@@ -150,10 +150,18 @@ def _fit_heap(args: argparse.Namespace) -> int:
     from granmix.studies.calibration.report import crossing_table
     from granmix.studies.calibration.runs import read_table, write_table
 
+    analysis: dict[str, float] = {}
+    if args.min_solid_fraction is not None:
+        from granmix.core.errors import ConfigError
+
+        if not 0.0 <= args.min_solid_fraction <= 0.7:
+            raise ConfigError(f"--min-solid-fraction {args.min_solid_fraction!r}: a bin's solid fraction, allowed 0 to 0.7 "
+                              "(the calibration schema's analysis.min_solid_fraction)")
+        analysis["min_solid_fraction"] = args.min_solid_fraction
     grid = load_grid(args.grid)
     table = assign_roles(grid, read_table(args.bins), check_series=args.check_series or CHECK_SERIES,
                          source=args.bins)
-    result = analyse_heap_table(table, degree_R_d=args.degree_R_d, degree_R_rho=args.degree_R_rho)
+    result = analyse_heap_table(table, analysis=analysis, degree_R_d=args.degree_R_d, degree_R_rho=args.degree_R_rho)
     name = args.name or Path(args.output).stem
     cset = build_heap_set(grid, result, name=name, bins_name=args.bins, date=args.date)
     save_coefficients(cset, args.output)
@@ -244,6 +252,9 @@ def register(subparsers: Any) -> None:
                         "default: check-40cm and check-40cm-map)")
     q.add_argument("--degree-R-d", type=int, default=1, help="highest power of ln R_d in the surfaces (default 1)")
     q.add_argument("--degree-R-rho", type=int, default=1, help="highest power of ln R_rho in the surfaces (default 1)")
+    q.add_argument("--min-solid-fraction", type=float, default=None, metavar="PHI",
+                   help="use bins at least this solid (default: the calibration schema's 0.45; 0 admits the dilute "
+                        "top of the layer)")
     q.add_argument("--report", metavar="DIR", default=None,
                    help="also write fits.csv, surface-checks.csv and width-checks.csv to this directory")
     q.add_argument("--chute", nargs=2, metavar=("CONFIG", "BINS"), default=None,

@@ -127,3 +127,29 @@ def test_bins_of_another_grid_and_an_unknown_check_series_are_refused(grid, tmp_
         assign_roles(grid, stray, source="bins.csv")
     with pytest.raises(ConfigError, match=r"check series 'check-80cm' is not in the grid; allowed: feed-0.1, feed-0.5"):
         assign_roles(grid, bins, check_series=["check-80cm"])
+
+
+def test_fit_heap_admits_the_dilute_bins_when_asked_and_refuses_a_solid_fraction_out_of_range(
+        grid, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from granmix.cli import main
+
+    bins = synthetic_bins(grid, np.random.default_rng(6))
+    bins.loc[bins.index[::4], "solid_fraction"] = 0.30  # a quarter of the bins from the dilute top of the layer
+    write_table(bins, tmp_path / "bins.csv")
+    counts = {}
+    for phi in (None, 0.0):
+        out = tmp_path / f"set-{phi}.yaml"
+        extra = [] if phi is None else ["--min-solid-fraction", str(phi)]
+        assert main(["calibrate", "fit-heap", str(GRID), str(tmp_path / "bins.csv"), "-o", str(out),
+                     "--report", str(tmp_path / f"report-{phi}"), *extra]) == 0
+        fits = pd.read_csv(tmp_path / f"report-{phi}" / "fits.csv")
+        counts[phi] = int(fits["n"].sum())
+        method = yaml.safe_load(out.read_text())["provenance"]["method"]
+        assert f"solid fraction >= {0.45 if phi is None else 0:g}" in method
+    assert counts[0.0] == len(bins) and counts[None] == len(bins) - len(bins.index[::4])
+    capsys.readouterr()
+    assert main(["calibrate", "fit-heap", str(GRID), str(tmp_path / "bins.csv"), "-o", str(tmp_path / "x.yaml"),
+                 "--min-solid-fraction", "0.9"]) != 0
+    err = capsys.readouterr().err
+    assert "--min-solid-fraction 0.9" in err and "0 to 0.7" in err
+    assert not (tmp_path / "x.yaml").exists()
