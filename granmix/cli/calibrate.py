@@ -153,10 +153,13 @@ def _fit_heap(args: argparse.Namespace) -> int:
     analysis: dict[str, float] = {}
     if args.min_solid_fraction is not None:
         from granmix.core.errors import ConfigError
+        from granmix.core.schema import load_schema
 
-        if not 0.0 <= args.min_solid_fraction <= 0.7:
-            raise ConfigError(f"--min-solid-fraction {args.min_solid_fraction!r}: a bin's solid fraction, allowed 0 to 0.7 "
-                              "(the calibration schema's analysis.min_solid_fraction)")
+        field = load_schema("calibration")["properties"]["analysis"]["properties"]["min_solid_fraction"]
+        lo, hi = field["minimum"], field["maximum"]
+        if not lo <= args.min_solid_fraction <= hi:
+            raise ConfigError(f"--min-solid-fraction {args.min_solid_fraction!r}: a bin's solid fraction, allowed {lo:g} "
+                              f"to {hi:g} (the calibration schema's analysis.min_solid_fraction)")
         analysis["min_solid_fraction"] = args.min_solid_fraction
     grid = load_grid(args.grid)
     table = assign_roles(grid, read_table(args.bins), check_series=args.check_series or CHECK_SERIES,
