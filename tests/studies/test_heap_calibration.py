@@ -115,6 +115,9 @@ def test_fit_heap_writes_a_set_with_provenance_and_the_check_tables(grid, tmp_pa
     assert "heap calibration heap-calibration" in prov["source"] and "bins.csv" in prov["source"]
     assert str(tmp_path) not in yaml.safe_dump(prov)  # no directory of the machine
     assert "Width check" in prov["notes"] and prov["date"] == "2026-12-18"
+    # the regeneration runs series by series (the header's commands): a whole-grid snakemake
+    # would run the check cases the 40 cm map shares a second time
+    assert "header of" in prov["notes"] and "snakemake --configfile" not in prov["notes"]
     for name in ("fits.csv", "surface-checks.csv", "width-checks.csv"):
         assert (tmp_path / "report" / name).stat().st_size > 100
 

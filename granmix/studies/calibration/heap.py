@@ -170,10 +170,10 @@ def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_n
         "scene": f"granmix heap preset {grid.scene} with the grid's overrides ({grid_name})",
         "notes": (
             f"Width check at local c_l = {WIDTH_CHECK_C_L:g}, full-width heap against the fit: {widths}. "
-            f"Regenerate: snakemake --configfile {grid_name} --cores 2 && granmix calibrate measure-heap "
-            f"results/{grid.name}/cases/* (a check case another grid shares: from that grid's results) -o {bins} "
-            f"&& granmix calibrate fit-heap {grid_name} {bins} -o {name}.yaml "
-            f"(the fit alone from the committed bins table needs only the last step). Point fits: {points}."
+            f"Regenerate: the runs and measure-heap as the header of {grid_name} gives them (series by series, so "
+            f"that a check case another grid shares runs once, in that grid's results), then "
+            f"granmix calibrate fit-heap {grid_name} {bins} -o {name}.yaml "
+            f"(the fit alone from the committed bins table needs only this last step). Point fits: {points}."
         ),
     }
     return CoefficientSet.polynomial(s1.a, s2.a, prov, validity, name=name, covariance=(s1.cov, s2.cov))
