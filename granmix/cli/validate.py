@@ -21,13 +21,30 @@ def _validate(args: argparse.Namespace) -> int:
         raise ConfigError("validate: nothing to predict; give analysed heap run directories, --previous CASES_CSV "
                           "and/or --accuracy STUDY_YAML ACCURACY_CSV")
     table = validate_runs(args.run_dirs, sets, args.previous, args.profile or ["linear"],
-                          accuracy=[tuple(pair) for pair in args.accuracy or []])
+                          accuracy=[tuple(pair) for pair in args.accuracy or []], own_fits=_own_fits(args.own_fit or []))
     paths = write_validation(table, args.output)
     for _, r in rms_by_set(table).iterrows():
         print(f"{r['model']}: RMS(model - DEM) xbar_l = {r['rms']:.4f} over {r['cases']} case(s), "
               f"mean difference {r['mean_difference']:+.4f}")
     print(paths["cases"])
     return 0
+
+
+def _own_fits(paths: list[str]) -> dict[str, Any]:
+    """Every case's own layer fit from the bins tables named (a case in two tables is refused)."""
+    from granmix.core.errors import ConfigError
+    from granmix.studies.calibration.heap import own_fit_sets
+    from granmix.studies.calibration.runs import read_table
+
+    out: dict[str, Any] = {}
+    where: dict[str, str] = {}
+    for path in paths:
+        for case, cs in own_fit_sets(read_table(path), source=path).items():
+            if case in out:
+                raise ConfigError(f"--own-fit {path}: case {case} is also in {where[case]}; allowed: each case's "
+                                  "bins in one table")
+            out[case], where[case] = cs, path
+    return out
 
 
 def register(subparsers: Any) -> None:
@@ -49,6 +66,10 @@ def register(subparsers: Any) -> None:
     shipped = ", ".join(sorted(q.stem for q in SHIPPED_DIR.glob("*.yaml")))
     p.add_argument("--coefficients", action="append", metavar="NAME|FILE",
                    help=f"a coefficient set, shipped ({shipped}) or a file; repeatable (default: every shipped set)")
+    p.add_argument("--own-fit", action="append", metavar="BINS_CSV",
+                   help="a heap bins table (`granmix calibrate measure-heap`): every case in it is also predicted "
+                        "with its own layer's point fit of C_1 and C_2, the model 'own heap-layer fit' "
+                        "(repeatable; docs/validation.md)")
     from granmix.studies.validation import PROFILES
 
     p.add_argument("--profile", action="append", choices=PROFILES,

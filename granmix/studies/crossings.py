@@ -180,7 +180,11 @@ def model_crossing(R_d: float, c_l: float, coefficients: "CoefficientSet", *, L:
 
 
 def crossings_table(table: "pd.DataFrame", coefficient_sets: dict[str, Any], *, min_width_m: float = 0.0) -> "pd.DataFrame":
-    """``crossings.csv``: each row's DEM crossing beside every model's (set and profile) of the validation table."""
+    """``crossings.csv``: each row's DEM crossing beside every model's (set and profile) of the validation table.
+
+    Models whose set is not in ``coefficient_sets`` (a case's own fit, valid at its point
+    alone) are left out.
+    """
     import pandas as pd
 
     from granmix.model.profiles import exponential, linear
@@ -196,7 +200,9 @@ def crossings_table(table: "pd.DataFrame", coefficient_sets: dict[str, Any], *, 
             decay = float(finite.mean()) if kind == "exponential" and finite.size else float("nan")
             if kind == "exponential" and not math.isfinite(decay):
                 continue
-            cs = coefficient_sets[str(g["coefficients"].iloc[0])]
+            cs = coefficient_sets.get(str(g["coefficients"].iloc[0]))
+            if cs is None:  # a set per case (a run's own layer fit) has no curve along the row
+                continue
             profile = linear() if kind == "linear" else exponential(decay)
             R = model_crossing(float(row["R_d"]), float(row["c_l"]), cs, L=float(row["width_m"]),
                                delta=float(np.mean(g["delta_m"])), d_s=float(g["d_s_m"].iloc[0]), profile=profile)

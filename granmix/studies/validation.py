@@ -22,7 +22,7 @@ at (``l = 1 / ln(u_s / v_th)``); ``model`` names the pair (set, profile) a row b
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -156,7 +156,8 @@ def accuracy_cases(study_file: str | Path, table_file: str | Path) -> list[dict[
 
 def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str],
                   previous: str | Path | None = None, profiles: Sequence[str] = ("linear",),
-                  accuracy: Sequence[tuple[str | Path, str | Path]] = ()) -> "pd.DataFrame":
+                  accuracy: Sequence[tuple[str | Path, str | Path]] = (),
+                  own_fits: Mapping[str, "CoefficientSet"] | None = None) -> "pd.DataFrame":
     """One row per analysed heap run, coefficient set and speed profile (columns :data:`COLUMNS`).
 
     ``previous`` is an earlier ``cases.csv``: its cases join the table (predicted
@@ -165,6 +166,9 @@ def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str
     run's surface speed and threshold (a case without them gets NaN, said on stderr).
     ``accuracy`` holds pairs (study file, its committed table): their runs join as cases
     (:func:`accuracy_cases`) unless a run directory or the earlier table has the case.
+    ``own_fits`` maps case ids to their own flowing-layer fits
+    (:func:`granmix.studies.calibration.heap.own_fit_sets`): each such case gets rows of
+    that set too, after the named sets' rows.
 
     Raises
     ------
@@ -197,7 +201,10 @@ def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str
         raise AnalysisError(f"none of the {len(run_dirs)} directories is an analysed heap run")
     rows = []
     sets = {name: load_coefficients(shipped_or_path(name)) for name in coefficient_sets}
-    for cs, kind, c in ((sets[n], k, c) for n in coefficient_sets for k in profiles for c in dem):
+    own = own_fits or {}
+    jobs = [(sets[n], k, c) for n in coefficient_sets for k in profiles for c in dem]
+    jobs += [(own[c["case"]], k, c) for k in profiles for c in dem if c["case"] in own]
+    for cs, kind, c in jobs:
         measured = c["delta_measured"]
         delta = float(measured) if isinstance(measured, (int, float)) and measured > 0 else FLOW_LAYER_DEPTH_D_L * c["R_d"] * c["d_s_m"]
         try:
@@ -288,6 +295,8 @@ def write_validation(table: "pd.DataFrame", out_dir: str | Path) -> dict[str, Pa
     rms = pd.concat([rms_by_set(table), rms_by_set(table, min_width_m=0.4)], ignore_index=True)
     write_text_atomic(paths["rms"], rms.to_csv(index=False, float_format="%.6g"))
     save_figure(validation_scatter(table), paths["figure"])
-    sets = {n: load_coefficients(shipped_or_path(n)) for n in sorted(set(table["coefficients"]))}
+    from granmix.studies.calibration.heap import OWN_FIT
+
+    sets = {n: load_coefficients(shipped_or_path(n)) for n in sorted(set(table["coefficients"]) - {OWN_FIT})}
     write_text_atomic(paths["crossings"], crossings_table(table, sets).to_csv(index=False, float_format="%.4g"))
     return paths

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -172,3 +173,59 @@ def test_the_models_error_is_its_coefficients_errors_carried_through(tmp_path: P
     shipped = validate_runs([run], ["granmix-chute-v2"]).iloc[0]
     assert shipped["xbar_l_model_se"] > 0  # the shipped set carries its covariance
     assert load_coefficients("granmix-chute-v2").has_errors
+
+
+def layer_bins(case: str, R_rho: float, C_1: float, C_2: float, c_values: np.ndarray, *, R_d: float = 1.5,
+               noise: float = 0.0, rng: np.random.Generator | None = None) -> pd.DataFrame:
+    """Heap bins of one case whose ``y`` is ``(1 - c)(C_1 + C_2 c)`` (plus Gaussian noise of ``noise``)."""
+    from granmix.measure.heap_layer import HEAP_TABLE_COLUMNS
+
+    rows = []
+    for k, c in enumerate(c_values):
+        y = (1 - c) * (C_1 + C_2 * c) + (rng.normal(0.0, noise) if noise else 0.0)
+        rows.append({"case": case, "role": "heap", "R_d": R_d, "R_rho": R_rho, "c_l0": 0.1, "seed": 1, "t_lo": 6.0,
+                     "t_hi": 16.0, "z_d_l": -1.0 - k % 5, "n_blocks": 8, "n_large": 300, "n_small": 9000,
+                     "solid_fraction": 0.55, "c_l": c, "c_l_se": 0.003, "shear_rate": 20.0, "shear_rate_se": 1.0,
+                     "w_l": y * 20 * 0.002, "w_l_se": 0.0002, "dcdz": 0.0, "y": y, "y_se": 0.005, "y_diffusion": 0.0,
+                     "x_lo_m": 0.1 * (k % 4), "x_hi_m": 0.1 * (k % 4 + 1), "inertial_number": 0.1, "u_m_s": 0.1,
+                     "delta_m": 0.015})
+    return pd.DataFrame(rows, columns=list(HEAP_TABLE_COLUMNS))
+
+
+def test_a_cases_own_layer_fit_predicts_it_and_no_segregation_leaves_the_deposit_mixed(tmp_path: Path, capsys) -> None:
+    from granmix.cli import main
+    from granmix.model import continuum
+    from granmix.model.coefficients import CoefficientSet
+    from granmix.studies.calibration.heap import OWN_FIT
+    from granmix.studies.calibration.runs import write_table
+
+    runs = [analysed(tmp_path, f"r{k}", x, 0.015, R_rho=r) for k, (x, r) in enumerate([(0.8, 1.0), (0.5, 2.0), (0.4, 3.0)])]
+    ids = list(validate_runs(runs, ["granmix-chute-v2"])["case"])
+    c = np.linspace(0.03, 0.3, 16)
+    bins = pd.concat([layer_bins(ids[0], 1.0, 0.14, -0.2, c),  # rising, noise-free
+                      layer_bins(ids[1], 2.0, 0.0, 0.0, c),  # no segregation at all
+                      layer_bins(ids[2], 3.0, 0.1, 0.2, c[:2])])  # too few bins to fit
+    write_table(bins, tmp_path / "bins.csv")
+    assert main(["validate", *map(str, runs), "--coefficients", "granmix-chute-v2", "--own-fit",
+                 str(tmp_path / "bins.csv"), "-o", str(tmp_path / "val")]) == 0
+    assert f"case {ids[2]}: 2 bin(s) pass the selection, a fit needs 3" in capsys.readouterr().err
+    table = pd.read_csv(tmp_path / "val" / "cases.csv", dtype={"case": str})
+    own = table[table["coefficients"] == OWN_FIT].set_index("case")
+    assert list(own.index) == ids[:2] and set(own["model"]) == {f"{OWN_FIT}, linear"}
+    # the rising case: its own exact coefficients, carried into the continuum model unchanged
+    sol = continuum.solve_heap(np.array([1.5]), np.array([1.0]), np.array([0.1]), CoefficientSet.constant(0.14, -0.2),
+                               L=0.4, delta=0.015, d_s=0.002, q=0.002, warn=False)
+    assert own.loc[ids[0], "xbar_l_model"] == pytest.approx(0.5 + float(sol.offset[0]), abs=1e-6)
+    assert own.loc[ids[0], "xbar_l_model"] > 0.6 and 0 < own.loc[ids[0], "xbar_l_model_se"] < 0.05
+    # no segregation velocity anywhere: a uniform feed lays a uniform deposit
+    assert own.loc[ids[1], "xbar_l_model"] == pytest.approx(0.5, abs=1e-6)
+    # the own fits hold at their cases only: the crossings compare the DEM with the named sets
+    cross = pd.read_csv(tmp_path / "val" / "crossings.csv")
+    assert set(cross["model"]) == {"granmix-chute-v2, linear"}
+    assert set(pd.read_csv(tmp_path / "val" / "rms.csv")["model"]) == {"granmix-chute-v2, linear", f"{OWN_FIT}, linear"}
+    # one case's bins in two tables: which fit is meant is not clear, so it is refused
+    write_table(bins, tmp_path / "again.csv")
+    assert main(["validate", *map(str, runs), "--own-fit", str(tmp_path / "bins.csv"), "--own-fit",
+                 str(tmp_path / "again.csv"), "-o", str(tmp_path / "val2")]) == 2
+    assert re.search(rf"--own-fit \S*again.csv: case {ids[0]} is also in \S*bins.csv", capsys.readouterr().err)
+    assert not (tmp_path / "val2").exists()

@@ -29,7 +29,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from granmix.grids.cases import Grid
 
-__all__ = ["CHECK_SERIES", "WIDTH_CHECK_C_L", "assign_roles", "analyse_heap_table", "width_checks", "build_heap_set"]
+__all__ = ["CHECK_SERIES", "WIDTH_CHECK_C_L", "OWN_FIT", "assign_roles", "analyse_heap_table", "width_checks",
+           "own_fit_sets", "build_heap_set"]
 
 #: The series whose cases check the grid's heap width instead of joining the fit: a case
 #: run for the check alone, and two the 40 cm map shares (same overrides, same ids).
@@ -39,6 +40,9 @@ CHECK_SERIES: tuple[str, ...] = ("check-40cm", "check-40cm-map")
 #: two widths' ``y = w_l / (gamma_dot d_s)`` (dimensionless): the feed the study's
 #: anchors and the 40 cm map use, and where the full-width check's bins lie.
 WIDTH_CHECK_C_L = 0.1
+
+#: The name of every set :func:`own_fit_sets` makes: a case's own flowing-layer fit.
+OWN_FIT = "own heap-layer fit"
 
 
 def assign_roles(grid: "Grid", table: "pd.DataFrame", *, check_series: Sequence[str] = CHECK_SERIES,
@@ -118,6 +122,50 @@ def width_checks(fits: "pd.DataFrame", c_l: float = WIDTH_CHECK_C_L) -> "pd.Data
         rows.append(row)
     columns = ["R_d", "R_rho", "c_l", "y_fit", "y_fit_se", "y_check", "y_check_se", "z", "agree"]
     return pd.DataFrame(rows, columns=columns)
+
+
+def own_fit_sets(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = None,
+                 source: str = "bins table") -> dict[str, Any]:
+    """Each case's own point fit of its heap bins, as a constant coefficient set with its errors.
+
+    The bins of one run (``granmix calibrate measure-heap``), selected as :func:`analyse_heap_table`
+    selects them (the calibration schema's ``analysis`` defaults unless ``analysis`` says
+    otherwise) and fitted to ``(1 - c_l)(C_1 + C_2 c_l)`` as one calibration point is
+    (:func:`~granmix.studies.calibration.fit.fit_point`, ``c_l`` errors carried). The set
+    is a degree-0 polynomial named :data:`OWN_FIT` whose covariance is the fit's
+    (scaled by ``sqrt(chi2/dof)`` where above 1), valid at the case's own ``R_d`` and
+    ``R_rho`` over its fitted bins' ``c_l``. With it the continuum model predicts a heap
+    from what its own layer measured: a miss then lies in the model's picture of the
+    heap (depth, profile, feed zone), not in coefficients carried over from elsewhere.
+    A case with fewer than three selected bins gets no set (said on stderr).
+    """
+    import datetime as dt
+    import sys
+
+    from granmix.core.schema import load_schema, schema_defaults
+    from granmix.measure.layer import select_bins
+    from granmix.model.coefficients import CoefficientSet, Validity
+    from granmix.studies.calibration.fit import fit_point
+
+    an = {**schema_defaults(load_schema("calibration"))["analysis"], **(analysis or {})}
+    sel = select_bins(table, min_solid_fraction=an["min_solid_fraction"], min_shear_rate=an["min_shear_rate"],
+                      diffusion_correction=an["diffusion_correction"])
+    out: dict[str, Any] = {}
+    for case in dict.fromkeys(table["case"].astype(str)):
+        g = sel[sel["case"].astype(str) == case]
+        if len(g) < 3:
+            print(f"{source}: case {case}: {len(g)} bin(s) pass the selection, a fit needs 3; no own fit",
+                  file=sys.stderr)
+            continue
+        f = fit_point(g["c_l"].to_numpy(), g["y_fit"].to_numpy(), g["y_se"].to_numpy(), g["c_l_se"].to_numpy())
+        R_d, R_rho = float(g["R_d"].iloc[0]), float(g["R_rho"].iloc[0])
+        prov = {"source": f"{source}, case {case}",
+                "method": f"one point fit of the case's own heap bins ({f.n} bins, chi2/dof {f.chi2_dof:.2f})",
+                "date": dt.date.today().isoformat(), "engine": "the run's", "scene": f"the heap run of case {case}"}
+        validity = Validity((R_d, R_d), (R_rho, R_rho), (float(f.c_range[0]), float(f.c_range[1])))
+        out[case] = CoefficientSet.polynomial([[f.C_1]], [[f.C_2]], prov, validity, name=OWN_FIT,
+                                              covariance=([[f.C_1_se**2]], [[f.C_2_se**2]]))
+    return out
 
 
 def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_name: str,
