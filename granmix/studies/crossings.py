@@ -182,8 +182,10 @@ def model_crossing(R_d: float, c_l: float, coefficients: "CoefficientSet", *, L:
 def crossings_table(table: "pd.DataFrame", coefficient_sets: dict[str, Any], *, min_width_m: float = 0.0) -> "pd.DataFrame":
     """``crossings.csv``: each row's DEM crossing beside every model's (set and profile) of the validation table.
 
-    Models whose set is not in ``coefficient_sets`` (a case's own fit, valid at its point
-    alone) are left out.
+    A model whose set is not in ``coefficient_sets`` (a case's own layer fit, valid at its
+    point alone) has no curve along the row: its crossing is the zero of its cases'
+    predicted offsets, interpolated along ``R_rho`` as the DEM's are (repeats combined by
+    inverse variance), where it predicts two density ratios or more.
     """
     import pandas as pd
 
@@ -201,7 +203,11 @@ def crossings_table(table: "pd.DataFrame", coefficient_sets: dict[str, Any], *, 
             if kind == "exponential" and not math.isfinite(decay):
                 continue
             cs = coefficient_sets.get(str(g["coefficients"].iloc[0]))
-            if cs is None:  # a set per case (a run's own layer fit) has no curve along the row
+            if cs is None:  # a set per case (a run's own layer fit): the zero of its cases' predictions
+                if g["R_rho"].nunique() >= 2:
+                    se = g["xbar_l_model_se"].to_numpy(float)
+                    r, o, _ = combine_repeats(g["R_rho"], g["xbar_l_model"] - 0.5, np.where(se > 0, se, 1.0))
+                    rows.append({**row.to_dict(), "R_rho_model": zero_of(r, o), "model": name})
                 continue
             profile = linear() if kind == "linear" else exponential(decay)
             R = model_crossing(float(row["R_d"]), float(row["c_l"]), cs, L=float(row["width_m"]),

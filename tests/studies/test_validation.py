@@ -199,29 +199,35 @@ def test_a_cases_own_layer_fit_predicts_it_and_no_segregation_leaves_the_deposit
     from granmix.studies.calibration.heap import OWN_FIT
     from granmix.studies.calibration.runs import write_table
 
-    runs = [analysed(tmp_path, f"r{k}", x, 0.015, R_rho=r) for k, (x, r) in enumerate([(0.8, 1.0), (0.5, 2.0), (0.4, 3.0)])]
+    points = [(0.8, {"R_rho": 1.0}), (0.4, {"R_rho": 3.0}), (0.5, {"R_rho": 2.0}), (0.5, {"R_rho": 2.0, "R_d": 2.0})]
+    runs = [analysed(tmp_path, f"r{k}", x, 0.015, **sp) for k, (x, sp) in enumerate(points)]
     ids = list(validate_runs(runs, ["granmix-chute-v2"])["case"])
     c = np.linspace(0.03, 0.3, 16)
     bins = pd.concat([layer_bins(ids[0], 1.0, 0.14, -0.2, c),  # rising, noise-free
-                      layer_bins(ids[1], 2.0, 0.0, 0.0, c),  # no segregation at all
-                      layer_bins(ids[2], 3.0, 0.1, 0.2, c[:2])])  # too few bins to fit
+                      layer_bins(ids[1], 3.0, -0.06, 0.1, c),  # sinking
+                      layer_bins(ids[2], 2.0, 0.1, 0.2, c[:2]),  # too few bins to fit
+                      layer_bins(ids[3], 2.0, 0.0, 0.0, c, R_d=2.0)])  # no segregation at all
     write_table(bins, tmp_path / "bins.csv")
     assert main(["validate", *map(str, runs), "--coefficients", "granmix-chute-v2", "--own-fit",
                  str(tmp_path / "bins.csv"), "-o", str(tmp_path / "val")]) == 0
     assert f"case {ids[2]}: 2 bin(s) pass the selection, a fit needs 3" in capsys.readouterr().err
     table = pd.read_csv(tmp_path / "val" / "cases.csv", dtype={"case": str})
     own = table[table["coefficients"] == OWN_FIT].set_index("case")
-    assert list(own.index) == ids[:2] and set(own["model"]) == {f"{OWN_FIT}, linear"}
+    assert list(own.index) == [ids[0], ids[1], ids[3]] and set(own["model"]) == {f"{OWN_FIT}, linear"}
     # the rising case: its own exact coefficients, carried into the continuum model unchanged
     sol = continuum.solve_heap(np.array([1.5]), np.array([1.0]), np.array([0.1]), CoefficientSet.constant(0.14, -0.2),
                                L=0.4, delta=0.015, d_s=0.002, q=0.002, warn=False)
     assert own.loc[ids[0], "xbar_l_model"] == pytest.approx(0.5 + float(sol.offset[0]), abs=1e-6)
     assert own.loc[ids[0], "xbar_l_model"] > 0.6 and 0 < own.loc[ids[0], "xbar_l_model_se"] < 0.05
     # no segregation velocity anywhere: a uniform feed lays a uniform deposit
-    assert own.loc[ids[1], "xbar_l_model"] == pytest.approx(0.5, abs=1e-6)
-    # the own fits hold at their cases only: the crossings compare the DEM with the named sets
-    cross = pd.read_csv(tmp_path / "val" / "crossings.csv")
-    assert set(cross["model"]) == {"granmix-chute-v2, linear"}
+    assert own.loc[ids[3], "xbar_l_model"] == pytest.approx(0.5, abs=1e-6)
+    # an own fit holds at its case only; its crossing along the R_d = 1.5 row is the zero of
+    # the line through its two cases' offsets (the case without a fit has none)
+    a, b = (own.loc[i, "xbar_l_model"] - 0.5 for i in ids[:2])
+    assert a > 0 > b
+    cross = pd.read_csv(tmp_path / "val" / "crossings.csv").set_index("model")
+    assert set(cross.index) == {"granmix-chute-v2, linear", f"{OWN_FIT}, linear"}
+    assert cross.loc[f"{OWN_FIT}, linear", "R_rho_model"] == pytest.approx(1.0 + 2.0 * a / (a - b), rel=1e-4)
     assert set(pd.read_csv(tmp_path / "val" / "rms.csv")["model"]) == {"granmix-chute-v2, linear", f"{OWN_FIT}, linear"}
     # one case's bins in two tables: which fit is meant is not clear, so it is refused
     write_table(bins, tmp_path / "again.csv")
