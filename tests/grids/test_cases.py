@@ -316,7 +316,8 @@ def test_the_40cm_map_grid_is_the_paper_grids_two_rows_bracketing_the_measured_c
     crossings = (REPO / "docs" / "validation" / "crossings.csv").read_text().splitlines()
     dem = next(line.split(",") for line in crossings[1:] if line.startswith("1.5,0.1,0.4,"))
     lo, hi = float(dem[4]), float(dem[5])
-    assert 2.36 < lo and hi < 3  # the paper row alone brackets the crossing only to 2.36 ... 3
+    # the measured crossing's 2-se interval lies between two neighbouring points of the map's row
+    assert any(a <= lo and hi <= b for a, b in zip(mine[1.5], mine[1.5][1:]))
     assert all(c.get("geometry.width") == 0.4 and c.get("feed.c_l") == 0.1 for c in g.cases.values())
     assert all(c.get("run.retire") and c.get("run.stop_when") for c in g.cases.values())
     _, totals = plan_grid(g, list(g.series))
