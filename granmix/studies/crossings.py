@@ -206,7 +206,7 @@ def crossings_table(table: "pd.DataFrame", coefficient_sets: dict[str, Any], *, 
             if cs is None:  # a set per case (a run's own layer fit): the zero of its cases' predictions
                 if g["R_rho"].nunique() >= 2:
                     se = g["xbar_l_model_se"].to_numpy(float)
-                    r, o, _ = combine_repeats(g["R_rho"], g["xbar_l_model"] - 0.5, np.where(se > 0, se, 1.0))
+                    r, o, _ = combine_repeats(g["R_rho"], g["xbar_l_model"] - 0.5, np.where(se > 0, se, 1.0).tolist())
                     rows.append({**row.to_dict(), "R_rho_model": zero_of(r, o), "model": name})
                 continue
             profile = linear() if kind == "linear" else exponential(decay)

@@ -142,6 +142,8 @@ def own_fit_sets(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = 
     import datetime as dt
     import sys
 
+    import numpy as np
+
     from granmix.core.schema import load_schema, schema_defaults
     from granmix.measure.layer import select_bins
     from granmix.model.coefficients import CoefficientSet, Validity
@@ -164,7 +166,7 @@ def own_fit_sets(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = 
                 "date": dt.date.today().isoformat(), "engine": "the run's", "scene": f"the heap run of case {case}"}
         validity = Validity((R_d, R_d), (R_rho, R_rho), (float(f.c_range[0]), float(f.c_range[1])))
         out[case] = CoefficientSet.polynomial([[f.C_1]], [[f.C_2]], prov, validity, name=OWN_FIT,
-                                              covariance=([[f.C_1_se**2]], [[f.C_2_se**2]]))
+                                              covariance=(np.array([[f.C_1_se**2]]), np.array([[f.C_2_se**2]])))
     return out
 
 
