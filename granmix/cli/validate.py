@@ -12,7 +12,7 @@ def _validate(args: argparse.Namespace) -> int:
     use_agg()
     from granmix.studies.validation import rms_by_set, validate_runs, write_validation
 
-    from granmix.model.coefficients import SHIPPED_DIR
+    from granmix.model.coefficients import SHIPPED_DIR, load_coefficients, shipped_or_path
 
     sets = args.coefficients or sorted(q.stem for q in SHIPPED_DIR.glob("*.yaml"))
     if not args.run_dirs and not args.previous and not args.accuracy:
@@ -22,7 +22,8 @@ def _validate(args: argparse.Namespace) -> int:
                           "and/or --accuracy STUDY_YAML ACCURACY_CSV")
     table = validate_runs(args.run_dirs, sets, args.previous, args.profile or ["linear"],
                           accuracy=[tuple(pair) for pair in args.accuracy or []], own_fits=_own_fits(args.own_fit or []))
-    paths = write_validation(table, args.output)
+    loaded = (load_coefficients(shipped_or_path(n)) for n in sets)
+    paths = write_validation(table, args.output, {cs.name: cs for cs in loaded})
     for _, r in rms_by_set(table).iterrows():
         print(f"{r['model']}: RMS(model - DEM) xbar_l = {r['rms']:.4f} over {r['cases']} case(s), "
               f"mean difference {r['mean_difference']:+.4f}")
@@ -61,7 +62,7 @@ def register(subparsers: Any) -> None:
                         "with the model's own flowing-layer depth (repeatable)")
     p.add_argument("--previous", metavar="CASES_CSV", help="an earlier cases.csv: its cases are predicted again beside "
                    "the run directories' (a run directory of the same case wins); may be the output's own")
-    from granmix.model.coefficients import SHIPPED_DIR
+    from granmix.model.coefficients import SHIPPED_DIR, load_coefficients, shipped_or_path
 
     shipped = ", ".join(sorted(q.stem for q in SHIPPED_DIR.glob("*.yaml")))
     p.add_argument("--coefficients", action="append", metavar="NAME|FILE",

@@ -276,10 +276,15 @@ def rms_by_set(table: "pd.DataFrame", *, min_width_m: float = 0.0) -> "pd.DataFr
     return pd.DataFrame(rows)
 
 
-def write_validation(table: "pd.DataFrame", out_dir: str | Path) -> dict[str, Path]:
+def write_validation(table: "pd.DataFrame", out_dir: str | Path,
+                     sets: Mapping[str, "CoefficientSet"] | None = None) -> dict[str, Path]:
     """Write ``cases.csv``, ``rms.csv`` (all cases, and the 40 cm ones), ``validation.png`` and
     ``crossings.csv`` (each row of two or more density ratios: the DEM's and each model's
-    crossing, :mod:`granmix.studies.crossings`) into ``out_dir``."""
+    crossing, :mod:`granmix.studies.crossings`) into ``out_dir``.
+
+    ``sets`` maps the table's ``coefficients`` names to the sets that made them (a set read
+    from a file is named by its own ``name``, not by the path); a name it lacks is loaded
+    as a shipped set or a path."""
     import pandas as pd
 
     from granmix.figures.plots import save_figure
@@ -297,6 +302,8 @@ def write_validation(table: "pd.DataFrame", out_dir: str | Path) -> dict[str, Pa
     save_figure(validation_scatter(table), paths["figure"])
     from granmix.studies.calibration.heap import OWN_FIT
 
-    sets = {n: load_coefficients(shipped_or_path(n)) for n in sorted(set(table["coefficients"]) - {OWN_FIT})}
-    write_text_atomic(paths["crossings"], crossings_table(table, sets).to_csv(index=False, float_format="%.4g"))
+    given = dict(sets or {})
+    used = {n: given[n] if n in given else load_coefficients(shipped_or_path(n))
+            for n in sorted(set(table["coefficients"]) - {OWN_FIT})}
+    write_text_atomic(paths["crossings"], crossings_table(table, used).to_csv(index=False, float_format="%.4g"))
     return paths

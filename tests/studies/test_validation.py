@@ -235,3 +235,23 @@ def test_a_cases_own_layer_fit_predicts_it_and_no_segregation_leaves_the_deposit
                  str(tmp_path / "again.csv"), "-o", str(tmp_path / "val2")]) == 2
     assert re.search(rf"--own-fit \S*again.csv: case {ids[0]} is also in \S*bins.csv", capsys.readouterr().err)
     assert not (tmp_path / "val2").exists()
+
+
+def test_a_set_read_from_a_file_is_named_by_its_own_name_in_every_table(tmp_path: Path) -> None:
+    """A set given as a path (a fit not yet shipped) carries its own name into the tables and
+    the crossings, which are the shipped set's own where the file holds the same surfaces."""
+    from granmix.cli import main
+    from granmix.model.coefficients import SHIPPED_DIR
+
+    text = (SHIPPED_DIR / "granmix-chute-v2.yaml").read_text()
+    mine = tmp_path / "fit.yaml"
+    mine.write_text(text.replace("name: granmix-chute-v2", "name: my-heap-fit", 1))
+    runs = [analysed(tmp_path, f"r{k}", x, 0.015, R_rho=r) for k, (x, r) in enumerate([(0.6, 1.0), (0.45, 3.0)])]
+    assert main(["validate", *map(str, runs), "--coefficients", str(mine), "--coefficients", "granmix-chute-v2",
+                 "-o", str(tmp_path / "val")]) == 0
+    cases = pd.read_csv(tmp_path / "val" / "cases.csv")
+    assert set(cases["coefficients"]) == {"my-heap-fit", "granmix-chute-v2"}
+    cross = pd.read_csv(tmp_path / "val" / "crossings.csv").set_index("model")
+    mine_row, shipped_row = cross.loc["my-heap-fit, linear"], cross.loc["granmix-chute-v2, linear"]
+    assert mine_row["R_rho_model"] == pytest.approx(shipped_row["R_rho_model"])
+    assert 1.0 < mine_row["R_rho_dem"] < 3.0  # rising at 1, sinking at 3
