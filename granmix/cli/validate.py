@@ -62,7 +62,7 @@ def register(subparsers: Any) -> None:
                         "with the model's own flowing-layer depth (repeatable)")
     p.add_argument("--previous", metavar="CASES_CSV", help="an earlier cases.csv: its cases are predicted again beside "
                    "the run directories' (a run directory of the same case wins); may be the output's own")
-    from granmix.model.coefficients import SHIPPED_DIR, load_coefficients, shipped_or_path
+    from granmix.model.coefficients import SHIPPED_DIR
 
     shipped = ", ".join(sorted(q.stem for q in SHIPPED_DIR.glob("*.yaml")))
     p.add_argument("--coefficients", action="append", metavar="NAME|FILE",
