@@ -20,9 +20,9 @@ def _validate(args: argparse.Namespace) -> int:
 
         raise ConfigError("validate: nothing to predict; give analysed heap run directories, --previous CASES_CSV "
                           "and/or --accuracy STUDY_YAML ACCURACY_CSV")
-    table = validate_runs(args.run_dirs, sets, args.previous, args.profile or ["linear"],
+    loaded = [load_coefficients(shipped_or_path(n)) for n in sets]
+    table = validate_runs(args.run_dirs, loaded, args.previous, args.profile or ["linear"],
                           accuracy=[tuple(pair) for pair in args.accuracy or []], own_fits=_own_fits(args.own_fit or []))
-    loaded = (load_coefficients(shipped_or_path(n)) for n in sets)
     paths = write_validation(table, args.output, {cs.name: cs for cs in loaded})
     for _, r in rms_by_set(table).iterrows():
         print(f"{r['model']}: RMS(model - DEM) xbar_l = {r['rms']:.4f} over {r['cases']} case(s), "

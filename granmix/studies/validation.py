@@ -154,7 +154,7 @@ def accuracy_cases(study_file: str | Path, table_file: str | Path) -> list[dict[
     return out
 
 
-def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str],
+def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence["str | CoefficientSet"],
                   previous: str | Path | None = None, profiles: Sequence[str] = ("linear",),
                   accuracy: Sequence[tuple[str | Path, str | Path]] = (),
                   own_fits: Mapping[str, "CoefficientSet"] | None = None) -> "pd.DataFrame":
@@ -166,6 +166,7 @@ def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str
     run's surface speed and threshold (a case without them gets NaN, said on stderr).
     ``accuracy`` holds pairs (study file, its committed table): their runs join as cases
     (:func:`accuracy_cases`) unless a run directory or the earlier table has the case.
+    ``coefficient_sets`` holds shipped names, paths or sets already loaded.
     ``own_fits`` maps case ids to their own flowing-layer fits
     (:func:`granmix.studies.calibration.heap.own_fit_sets`): each such case gets rows of
     that set too, after the named sets' rows.
@@ -200,9 +201,9 @@ def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence[str
     if not dem:
         raise AnalysisError(f"none of the {len(run_dirs)} directories is an analysed heap run")
     rows = []
-    sets = {name: load_coefficients(shipped_or_path(name)) for name in coefficient_sets}
+    sets = [n if not isinstance(n, str) else load_coefficients(shipped_or_path(n)) for n in coefficient_sets]
     own = own_fits or {}
-    jobs = [(sets[n], k, c) for n in coefficient_sets for k in profiles for c in dem]
+    jobs = [(cs, k, c) for cs in sets for k in profiles for c in dem]
     jobs += [(own[c["case"]], k, c) for k in profiles for c in dem if c["case"] in own]
     for cs, kind, c in jobs:
         measured = c["delta_measured"]
