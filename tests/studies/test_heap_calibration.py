@@ -156,3 +156,39 @@ def test_fit_heap_admits_the_dilute_bins_when_asked_and_refuses_a_solid_fraction
     err = capsys.readouterr().err
     assert "--min-solid-fraction 0.9" in err and "0 to 0.7" in err
     assert not (tmp_path / "x.yaml").exists()
+
+
+def test_fit_heap_leaves_out_the_feed_zone_when_asked_and_refuses_a_cut_beyond_the_last_bin(
+        grid, tmp_path: Path, monkeypatch, capsys: pytest.CaptureFixture[str]) -> None:
+    from granmix.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    bins = synthetic_bins(grid, np.random.default_rng(8))
+    # four along bins of 5 cm; the first one (under the feed) lies by +0.05 in y
+    along = np.arange(len(bins)) % 4
+    bins["x_lo_m"], bins["x_hi_m"] = 0.05 * along, 0.05 * (along + 1)
+    bins.loc[along == 0, "y"] += 0.05
+    write_table(bins, tmp_path / "bins.csv")
+    errors = {}
+    for cut in (0.0, 0.03):
+        out = tmp_path / f"set-{cut}.yaml"
+        assert main(["calibrate", "fit-heap", str(GRID), "bins.csv", "-o", str(out), "--report", f"report-{cut}",
+                     "--x-min", str(cut)]) == 0
+        fits = pd.read_csv(tmp_path / f"report-{cut}" / "fits.csv")
+        assert int(fits["n"].sum()) == (len(bins) if cut == 0 else int((along > 0).sum()))
+        C_1, C_2 = (float(v) for v in load_coefficients(str(out)).evaluate(2.0, 2.0))
+        t_1, t_2 = truth(2.0, 2.0)
+        errors[cut] = abs((1 - 0.1) * (C_1 + C_2 * 0.1) - (1 - 0.1) * (t_1 + t_2 * 0.1))
+        prov = yaml.safe_load(out.read_text())["provenance"]
+        if cut:
+            assert "starting 0.03 m or more from the feed wall" in prov["method"]
+            assert "-o set-0.03.yaml --x-min 0.03 " in prov["notes"]  # the regeneration repeats the cut
+        else:
+            assert "in every along-surface bin" in prov["method"] and "--x-min" not in prov["notes"]
+    # the contaminated quarter biases y(0.1) by about 0.05 / 4; without it the fit finds the truth
+    assert errors[0.0] > 0.008 and errors[0.03] < 0.004, errors
+    capsys.readouterr()
+    assert main(["calibrate", "fit-heap", str(GRID), "bins.csv", "-o", "x.yaml", "--x-min", "0.2"]) != 0
+    err = capsys.readouterr().err
+    assert "bins.csv (--x-min): the along-bin cut x_min = 0.2 m leaves no along-surface bin" in err
+    assert "allowed: 0 to 0.15 m" in err and not (tmp_path / "x.yaml").exists()

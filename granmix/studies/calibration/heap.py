@@ -29,7 +29,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from granmix.grids.cases import Grid
 
-__all__ = ["CHECK_SERIES", "WIDTH_CHECK_C_L", "OWN_FIT", "assign_roles", "analyse_heap_table", "width_checks",
+__all__ = ["CHECK_SERIES", "WIDTH_CHECK_C_L", "OWN_FIT", "assign_roles", "downstream_of", "analyse_heap_table",
+           "width_checks",
            "own_fit_sets", "build_heap_set"]
 
 #: The series whose cases check the grid's heap width instead of joining the fit: a case
@@ -73,12 +74,38 @@ def assign_roles(grid: "Grid", table: "pd.DataFrame", *, check_series: Sequence[
     return out
 
 
+def downstream_of(table: "pd.DataFrame", x_min_m: float, *, source: str = "bins table") -> "pd.DataFrame":
+    """The bins whose along-surface bin starts at or beyond ``x_min_m`` (m from the feed wall).
+
+    The feed stream lands on the first centimetres of the heap (the scene's
+    ``geometry.feed_length``, 0.02 m by default) and passes through the flowing layer
+    there, so the normal velocities of the bins it crosses carry the arrival as well as
+    the segregation. ``x_min_m = 0`` keeps every bin.
+
+    Raises
+    ------
+    ConfigError
+        When ``x_min_m`` is negative or leaves no along bin of the table (naming the table,
+        the value and the allowed range).
+    """
+    x_lo = table["x_lo_m"].astype(float)
+    starts = sorted(set(x_lo.round(9)))
+    if not (x_min_m >= 0 and x_min_m <= starts[-1]):
+        raise ConfigError(f"{source}: the along-bin cut x_min = {x_min_m!r} m leaves no along-surface bin; allowed: 0 to {starts[-1]:g} m "
+                          f"(the start of the table's last along bin; its bins start at "
+                          f"{', '.join(f'{s:g}' for s in starts)} m)")
+    return table[x_lo >= x_min_m - 1e-9]
+
+
 def analyse_heap_table(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = None,
-                       degree_R_d: int = 1, degree_R_rho: int = 1) -> dict[str, Any]:
+                       degree_R_d: int = 1, degree_R_rho: int = 1, x_min_m: float = 0.0,
+                       source: str = "bins table") -> dict[str, Any]:
     """:func:`~granmix.studies.calibration.build.analyse_table` on heap bins with roles, plus ``widths``.
 
     ``analysis`` holds the bin selection (``min_solid_fraction``, ``min_shear_rate``,
-    ``diffusion_correction``); default: the calibration schema's defaults.
+    ``diffusion_correction``); default: the calibration schema's defaults. ``x_min_m``
+    (m) leaves out the along bins that start nearer the feed wall (:func:`downstream_of`);
+    the result's ``analysis`` records it as ``x_min_m``.
     """
     from granmix.core.schema import load_schema, schema_defaults
     from granmix.studies.calibration.build import analyse_table
@@ -86,9 +113,9 @@ def analyse_heap_table(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | N
     defaults = schema_defaults(load_schema("calibration"))["analysis"]
     cfg = {"analysis": {**defaults, **(analysis or {})},
            "surface": {"degree_R_d": degree_R_d, "degree_R_rho": degree_R_rho}}
-    result = analyse_table(cfg, table)
+    result = analyse_table(cfg, downstream_of(table, x_min_m, source=source))
     result["widths"] = width_checks(result["fits"])
-    result["analysis"] = cfg["analysis"]
+    result["analysis"] = {**cfg["analysis"], "x_min_m": float(x_min_m)}
     return result
 
 
@@ -170,6 +197,23 @@ def own_fit_sets(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = 
     return out
 
 
+def _fit_options(an: Mapping[str, Any], degree_R_d: int, degree_R_rho: int) -> str:
+    """The ``fit-heap`` options that reproduce a fit's selection and surface degrees (empty for the defaults)."""
+    from granmix.core.schema import load_schema, schema_defaults
+
+    defaults = schema_defaults(load_schema("calibration"))["analysis"]
+    opts = ""
+    if an["min_solid_fraction"] != defaults["min_solid_fraction"]:
+        opts += f" --min-solid-fraction {an['min_solid_fraction']:g}"
+    if an.get("x_min_m", 0.0) > 0:
+        opts += f" --x-min {an['x_min_m']:g}"
+    if degree_R_d != 1:
+        opts += f" --degree-R-d {degree_R_d}"
+    if degree_R_rho != 1:
+        opts += f" --degree-R-rho {degree_R_rho}"
+    return opts
+
+
 def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_name: str,
                    date: str | None = None,
                    engine: str = "LIGGGHTS-PUBLIC 3.8.0 (Debian package liggghts, Open MPI)") -> Any:
@@ -210,7 +254,10 @@ def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_n
             "of the steady flowing layer of bounded heaps (granmix calibrate measure-heap: bins one large diameter "
             "deep from the surface, from each run's steady start, errors from time blocks), both feeds of a point "
             f"pooled; bins with solid fraction >= {an['min_solid_fraction']:g} and shear rate >= "
-            f"{an['min_shear_rate']:g} of the run's largest, fitted to (1 - c_l)(C_1 + C_2 c_l) by weighted linear "
+            f"{an['min_shear_rate']:g} of the run's largest"
+            + (f", in along-surface bins starting {an['x_min_m']:g} m or more from the feed wall"
+               if an.get("x_min_m", 0.0) > 0 else ", in every along-surface bin")
+            + ", fitted to (1 - c_l)(C_1 + C_2 c_l) by weighted linear "
             "least squares, errors scaled by sqrt(chi2/dof) where above 1"
             + (", diffusion part added back" if an["diffusion_correction"] else "")
             + f". Surfaces: weighted polynomials of degree {s1_deg} in ln R_d and {s2_deg} in ln R_rho."
@@ -222,7 +269,7 @@ def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_n
             f"Width check at local c_l = {WIDTH_CHECK_C_L:g}, full-width heap against the fit: {widths}. "
             f"Regenerate: the runs and measure-heap as the header of {grid_name} gives them (series by series, so "
             f"that a check case another grid shares runs once, in that grid's results), then "
-            f"granmix calibrate fit-heap {grid_name} {bins} -o {name}.yaml "
+            f"granmix calibrate fit-heap {grid_name} {bins} -o {name}.yaml{_fit_options(an, s1_deg, s2_deg)} "
             f"(the fit alone from the committed bins table needs only this last step). Point fits: {points}."
         ),
     }
