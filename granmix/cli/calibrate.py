@@ -89,7 +89,21 @@ def _measure_heap(args: argparse.Namespace) -> int:
     if args.previous:
         table = keep_previous_bins(table, args.previous)
     assert table is not None
+    if args.previous_costs and not args.costs:
+        raise ConfigError("calibrate measure-heap: --previous-costs needs --costs (the cost table to write)")
+    costs = None
+    if args.costs:
+        from granmix.studies.calibration.heap_costs import heap_run_costs, keep_previous_costs
+
+        costs = heap_run_costs(args.run_dirs)
+        if args.previous_costs:
+            costs = keep_previous_costs(costs, args.previous_costs)
     write_table(table, args.output)
+    if costs is not None:
+        write_table(costs, args.costs)
+        ratio = costs["core_s"].sum() / costs["core_s_estimate"].sum() if len(costs) else float("nan")
+        print(f"{args.costs}: {len(costs)} run(s), {costs['core_s'].sum() / 3600:.2f} core-hours, {ratio:.2f} times "
+              "the cost model's estimate")
     used = select_bins(table)
     runs = f"{table['case'].nunique()} heap run(s)" + (f", {len(tables)} measured now" if args.previous else "")
     print(f"{args.output}: {len(table)} bins from {runs}, {len(used)} dense and sheared "
@@ -240,6 +254,10 @@ def register(subparsers: Any) -> None:
                         "(runs of past sessions whose directories are gone); a run measured again replaces them")
     q.add_argument("--t-start", type=float, default=None, metavar="S",
                    help="measure from this simulated time (s); default: each run's steady start, as `granmix analyse` finds it")
+    q.add_argument("--costs", metavar="COSTS_CSV", default=None,
+                   help="also write each measured run's wall time and core-seconds beside the cost model's estimate")
+    q.add_argument("--previous-costs", metavar="COSTS_CSV", default=None,
+                   help="with --costs: an earlier cost table, whose runs not measured now keep their rows")
     q.add_argument("--along-bins", type=int, default=4, help="bins along the surface over the heap length (default 4)")
     q.add_argument("--normal-bins", type=int, default=10,
                    help="bins normal to the surface, one large diameter each, from the surface down (default 10)")

@@ -267,6 +267,51 @@ def test_real_heap_is_sheared_in_its_flowing_layer_fastest_at_the_surface(real_h
     fit_table(select_bins(t))
 
 
+@pytest.mark.liggghts
+def test_the_cost_table_records_the_real_runs_core_seconds_and_the_estimate(real_heap: Path, tmp_path: Path,
+                                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """`measure-heap --costs`: the run's own segments' wall times, the scene's estimate; earlier rows kept."""
+    import shutil
+    import warnings
+
+    import pandas as pd
+
+    from granmix.cli import main
+    from granmix.runs.rundir import read_run_record
+    from granmix.scenes.cost import estimate_cost
+
+    record = read_run_record(real_heap)
+    scene = json.loads((real_heap / "scene.json").read_text())["scene"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        estimate = estimate_cost(scene).core_seconds
+    # the same run under a second name, as a past session's row of the earlier table
+    other = tmp_path / "other"
+    shutil.copytree(real_heap, other)
+    (other / "case.json").unlink(missing_ok=True)
+    first, both = tmp_path / "costs-1.csv", tmp_path / "costs-2.csv"
+    assert main(["calibrate", "measure-heap", str(other), "-o", str(tmp_path / "b1.csv"), "--costs", str(first)]) == 0
+    assert main(["calibrate", "measure-heap", str(real_heap), "-o", str(tmp_path / "b2.csv"), "--costs", str(both),
+                 "--previous-costs", str(first)]) == 0
+    assert "2 run(s)" in capsys.readouterr().out
+    costs = pd.read_csv(both, dtype={"case": str})
+    assert costs["case"].tolist()[0] == "other"
+    row = costs.iloc[1]
+    segments = record["segments"]
+    assert row["core_s"] == pytest.approx(sum(s["wall_s"] * s["ranks"] for s in segments), rel=1e-5)
+    assert 0 < row["core_s"] <= record["wall_time_s"] * record["ranks"] * (1 + 1e-5)
+    assert row["core_s_estimate"] == pytest.approx(estimate, rel=1e-5) and row["steps"] == record["steps"]
+    assert row["duration_s"] == scene["run"]["duration"] and row["width_m"] == scene["geometry"]["width"]
+    # --previous-costs alone, and a run that has not finished, are refused before anything is written
+    (other / "run.json").unlink()
+    for args, message in ((["--previous-costs", str(first)], "--previous-costs needs --costs"),
+                          (["--costs", str(tmp_path / "c3.csv")], "no run.json; the run has not finished")):
+        assert main(["calibrate", "measure-heap", str(real_heap if "--previous" in args[0] else other),
+                     "-o", str(tmp_path / "b3.csv"), *args]) == 2
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "b3.csv").exists() and not (tmp_path / "c3.csv").exists()
+
+
 def test_the_command_writes_the_calibration_table_of_several_heaps(runs: dict[float, Path], tmp_path: Path,
                                                                    capsys: pytest.CaptureFixture[str]) -> None:
     """`granmix calibrate measure-heap` writes what measure_heap_run gives, for every run, readable by read_table."""
