@@ -14,7 +14,8 @@
 #       | sed 's#.*#results/heap-calibration/cases/&/metrics.json#' \
 #       | xargs snakemake --configfile workflow/config/heap-calibration.yaml --cores 2
 #   granmix calibrate measure-heap results/heap-calibration/cases/* results/map40/cases/{9086e85166,0b04ac8499} \
-#       --previous docs/validation/heap-bins.csv -o docs/validation/heap-bins.csv
+#       --previous docs/validation/heap-bins.csv -o docs/validation/heap-bins.csv \
+#       --costs docs/validation/heap-costs.csv --previous-costs docs/validation/heap-costs.csv
 #       # each session adds its finished runs (no --previous the first time)
 grid: heap-calibration
 description: Heap calibration of C_1 and C_2, 4 x 4 (R_d, R_rho) at feed c_l 0.1 and 0.5, 20 cm heaps, 10 s.
