@@ -189,7 +189,7 @@ def _fit_heap(args: argparse.Namespace) -> int:
         write_table(result["checks"], out / "surface-checks.csv")
         write_table(result["widths"], out / "width-checks.csv")
         write_table(crossing_table(result["fits"]), out / "crossings.csv")
-    chute_note = ""
+    chute_note, chute_fits = "", None
     if args.chute:
         from granmix.studies.calibration.compare import compare_with_chute
         from granmix.studies.calibration.config import load_calibration
@@ -199,10 +199,15 @@ def _fit_heap(args: argparse.Namespace) -> int:
         if args.report:
             write_table(comparison["points"], out / "chute-points.csv")
             write_table(comparison["inertial"], out / "chute-inertial.csv")
+            chute_fits = comparison["chute_fits"]
         points = comparison["points"]
         chute_note = (f"; against the chute ({bins}): {int(points['agree'].sum())} of {len(points)} point(s) agree "
                       f"within 2 errors at local c_l {points['c_l'].iloc[0]:g}" if len(points) else
                       f"; against the chute ({bins}): no point fitted in both")
+    if args.report:
+        from granmix.studies.calibration.report import plot_fits
+
+        plot_fits(result, out / "fits.png", other=chute_fits, other_label="chute point fit")
     widths = result["widths"]
     agree = int(widths["agree"].eq(True).sum()) if len(widths) else 0
     print(f"{args.output}: coefficient set {cset.name!r} from {int((result['fits']['role'] == 'fit').sum())} heap "
@@ -281,7 +286,8 @@ def register(subparsers: Any) -> None:
                    help="use only the along-surface bins that start at least M metres from the feed wall (default "
                         "0: all; the feed lands on the first geometry.feed_length, 0.02 m, of the heap)")
     q.add_argument("--report", metavar="DIR", default=None,
-                   help="also write fits.csv, surface-checks.csv and width-checks.csv to this directory")
+                   help="also write fits.csv, surface-checks.csv, width-checks.csv, crossings.csv and fits.png "
+                        "(bins, point fits and surfaces; with --chute also the chute's point fits) to this directory")
     q.add_argument("--chute", nargs=2, metavar=("CONFIG", "BINS"), default=None,
                    help="compare with a chute calibration: its YAML and its bins table (e.g. workflow/config/"
                         "calibration.yaml granmix/data/coefficients/granmix-chute-v2.bins.csv); with --report also "

@@ -118,7 +118,7 @@ def test_fit_heap_writes_a_set_with_provenance_and_the_check_tables(grid, tmp_pa
     # the regeneration runs series by series (the header's commands): a whole-grid snakemake
     # would run the check cases the 40 cm map shares a second time
     assert "header of" in prov["notes"] and "snakemake --configfile" not in prov["notes"]
-    for name in ("fits.csv", "surface-checks.csv", "width-checks.csv"):
+    for name in ("fits.csv", "surface-checks.csv", "width-checks.csv", "fits.png"):
         assert (tmp_path / "report" / name).stat().st_size > 100
 
 
@@ -192,3 +192,24 @@ def test_fit_heap_leaves_out_the_feed_zone_when_asked_and_refuses_a_cut_beyond_t
     err = capsys.readouterr().err
     assert "bins.csv (--x-min): the along-bin cut x_min = 0.2 m leaves no along-surface bin" in err
     assert "allowed: 0 to 0.15 m" in err and not (tmp_path / "x.yaml").exists()
+
+
+def test_the_fits_figure_draws_another_calibrations_point_fit_in_the_panel_of_its_point(grid) -> None:
+    import matplotlib
+
+    matplotlib.use("agg")
+    import matplotlib.pyplot as plt
+
+    from granmix.studies.calibration.report import fits_figure
+
+    result = analyse_heap_table(assign_roles(grid, synthetic_bins(grid, np.random.default_rng(9), n=8)))
+    other = pd.DataFrame([{"role": "fit", "R_d": 2.0, "R_rho": 3.0, "C_1": -0.04, "C_2": 0.5}])
+    fig = fits_figure(result, other=other, other_label="chute point fit")
+    try:
+        dotted = {ax.get_title(): line for ax in fig.axes for line in ax.get_lines() if line.get_linestyle() == ":"}
+        assert list(dotted) == [r"fit: $R_d = 2$, $R_\rho = 3$"]  # that panel alone
+        c, y = dotted[r"fit: $R_d = 2$, $R_\rho = 3$"].get_data()
+        np.testing.assert_allclose(y, (1 - c) * (-0.04 + 0.5 * c))
+        assert "chute point fit" in [t.get_text() for t in fig.legends[0].get_texts()]
+    finally:
+        plt.close(fig)

@@ -183,7 +183,8 @@ def compare_with_chute(heap_result: Mapping[str, Any], chute_cfg: Mapping[str, A
     the chute bins are fitted by their own calibration's selection
     (:func:`granmix.studies.calibration.build.analyse_table` with ``chute_cfg``) and given
     their inertial number from the scenes of that calibration's cases. Returns
-    ``points`` (:func:`point_comparison`) and ``inertial`` (:func:`inertial_comparison`).
+    ``points`` (:func:`point_comparison`), ``inertial`` (:func:`inertial_comparison`) and
+    ``chute_fits`` (the chute's point fits).
     """
     from granmix.studies.calibration.build import analyse_table
     from granmix.studies.calibration.config import cases
@@ -192,4 +193,4 @@ def compare_with_chute(heap_result: Mapping[str, Any], chute_cfg: Mapping[str, A
     sel = chute["selected"].copy()
     sel["inertial_number"] = chute_inertial_number(sel, {c.id: c.scene for c in cases(chute_cfg)}, source=source)
     return {"points": point_comparison(heap_result["fits"], chute["fits"], c_l),
-            "inertial": inertial_comparison(heap_result["selected"], sel, chute["fits"])}
+            "inertial": inertial_comparison(heap_result["selected"], sel, chute["fits"]), "chute_fits": chute["fits"]}

@@ -104,7 +104,8 @@ def report_text(cfg: Mapping[str, Any], result: Mapping[str, Any], costs: "pd.Da
     return "".join(lines)
 
 
-def plot_fits(result: Mapping[str, Any], path: str | Path) -> Path:
+def plot_fits(result: Mapping[str, Any], path: str | Path, *, other: "pd.DataFrame | None" = None,
+              other_label: str = "other calibration's point fit") -> Path:
     """Write :func:`fits_figure` to ``path`` (PNG or PDF) and close it."""
     import matplotlib
 
@@ -113,27 +114,30 @@ def plot_fits(result: Mapping[str, Any], path: str | Path) -> Path:
 
     from granmix.figures.plots import save_figure
 
-    fig = fits_figure(result)
+    fig = fits_figure(result, other=other, other_label=other_label)
     p = save_figure(fig.axes[0], path, dpi=110)
     plt.close(fig)
     return p
 
 
-def fits_figure(result: Mapping[str, Any]) -> Any:
+def fits_figure(result: Mapping[str, Any], *, other: "pd.DataFrame | None" = None,
+                other_label: str = "other calibration's point fit") -> Any:
     """One panel per point: measured bins with errors, the point fit and the surface's curve.
 
     Drawn in the shared style (:mod:`granmix.figures.style`): ``w_l/(gamma_dot d_s)``
     against the local ``c_l`` with each bin's standard-error bar, the point fit and
-    the surface's curve in two palette colours, one legend below the panels. Returns
-    the Figure.
+    the surface's curve in two palette colours, one legend below the panels. ``other``
+    (point fits of another calibration, :func:`~granmix.studies.calibration.fit.fit_table`'s
+    columns) adds its ``fit`` point's curve to each panel of the same ``(R_d, R_rho)``,
+    dotted, labelled ``other_label``. Returns the Figure.
     """
     from granmix.figures.style import figure_style
 
     with figure_style():
-        return _fits_figure(result)
+        return _fits_figure(result, other, other_label)
 
 
-def _fits_figure(result: Mapping[str, Any]) -> Any:
+def _fits_figure(result: Mapping[str, Any], other: "pd.DataFrame | None", other_label: str) -> Any:
     from matplotlib.lines import Line2D
 
     from granmix.figures.style import GREY, LABELS, PALETTE, new_figure
@@ -145,7 +149,7 @@ def _fits_figure(result: Mapping[str, Any]) -> Any:
     rows = math.ceil(n / cols)
     fig, axes = new_figure(rows, cols, figsize=(3.2 * cols, 2.6 * rows + 0.5), squeeze=False, sharex=True)
     c = np.linspace(0, 1, 101)
-    fit_colour, surface_colour = PALETTE[1], PALETTE[0]
+    fit_colour, surface_colour, other_colour = PALETTE[1], PALETTE[0], PALETTE[2]
     for ax, (_, r) in zip(axes.ravel(), fits.iterrows()):
         g = sel[(sel["role"] == r["role"]) & (sel["R_d"] == r["R_d"]) & (sel["R_rho"] == r["R_rho"])]
         ax.errorbar(g["c_l"], g["y_fit"], yerr=g["y_se"], fmt=".", ms=3, lw=0.6, color=GREY, capsize=0)
@@ -153,6 +157,10 @@ def _fits_figure(result: Mapping[str, Any]) -> Any:
         a1, _ = s1.predict(r["R_d"], r["R_rho"])
         a2, _ = s2.predict(r["R_d"], r["R_rho"])
         ax.plot(c, (1 - c) * (float(a1) + float(a2) * c), color=surface_colour, ls="--")
+        if other is not None:
+            o = other[(other["role"] == "fit") & np.isclose(other["R_d"], r["R_d"]) & np.isclose(other["R_rho"], r["R_rho"])]
+            if len(o):
+                ax.plot(c, (1 - c) * (o["C_1"].iloc[0] + o["C_2"].iloc[0] * c), color=other_colour, ls=":")
         ax.axhline(0, color="k", lw=0.5)
         ax.set_title(rf"{r['role']}: $R_d = {r['R_d']:g}$, $R_\rho = {r['R_rho']:g}$", fontsize=8)
     for ax in axes.ravel()[n:]:
@@ -164,5 +172,7 @@ def _fits_figure(result: Mapping[str, Any]) -> Any:
     handles = [Line2D([], [], color=GREY, marker=".", ls="", label="measured bins (bars: 1 se)"),
                Line2D([], [], color=fit_colour, label=r"point fit $(1 - c_l)(C_1 + C_2 c_l)$"),
                Line2D([], [], color=surface_colour, ls="--", label=r"surface $C_1(R_d, R_\rho)$, $C_2(R_d, R_\rho)$")]
-    fig.legend(handles=handles, loc="outside lower center", ncols=3)
+    if other is not None:
+        handles.append(Line2D([], [], color=other_colour, ls=":", label=other_label))
+    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles))
     return fig
