@@ -458,6 +458,16 @@ def core_seconds(record: Mapping[str, Any]) -> float:
     return float(record["wall_time_s"]) * int(record.get("ranks", 1))
 
 
+def cpu_seconds(record: Mapping[str, Any]) -> float:
+    """CPU seconds the engine's processes used over a finished run's segments; NaN unless
+    every segment recorded its ``cpu_s`` (runs of earlier granmix versions did not)."""
+    segments = record.get("segments") or []
+    values = [s.get("cpu_s") for s in segments]
+    if not values or any(not isinstance(v, (int, float)) for v in values):
+        return float("nan")
+    return float(sum(values))
+
+
 def write_segments(rundir: str | Path, segments: list[dict[str, Any]]) -> None:
     """Write ``segments.json``: one entry per engine segment of the run so far."""
     write_json_atomic(Path(rundir) / SEGMENTS_JSON, list(segments))

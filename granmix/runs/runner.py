@@ -342,8 +342,9 @@ def _segment(out: Path, scene: dict[str, Any], derived: dict[str, Any], begin: t
         "current": {"start_step": start, "step": start, "wall_s": 0.0, "ranks": ranks, "command": cmd},
     }
     try:
+        cpu0 = children_cpu_s()
         code = _run_segment(out, cmd, seg, book, _progress_bar(target, start, progress))
-        book["current"].update(step=seg.step, wall_s=time.monotonic() - book["t0"])
+        book["current"].update(step=seg.step, wall_s=time.monotonic() - book["t0"], cpu_s=children_cpu_s() - cpu0)
         segments.append(book["current"])
         if code == 0 and seg.failure is None:
             check_engine_outputs(out, seg.step)  # LIGGGHTS does not notice a full disk
@@ -391,6 +392,19 @@ def _finish_run(out: Path, scene: dict[str, Any], derived: dict[str, Any], seg: 
         result["stopped"] = {"step": stopped.step, "time_s": stopped.step * derived["dt"], "reason": stopped.reason}
     write_run_record(out, result)
     return result
+
+
+def children_cpu_s() -> float:
+    """CPU seconds (user and system) of this process's finished, waited-for child processes so far.
+
+    The difference across one engine segment is what its launcher and the ranks it
+    waited for used, whatever else shares the machine: the work a run needs, where its
+    wall time also holds the waits for a busy core. Ranks on other hosts are not counted.
+    """
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return float(r.ru_utime + r.ru_stime)
 
 
 def _run_segment(out: Path, cmd: list[str], seg: LogMonitor, book: dict[str, Any], bar: Any) -> int:

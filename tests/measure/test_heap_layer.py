@@ -300,6 +300,10 @@ def test_the_cost_table_records_the_real_runs_core_seconds_and_the_estimate(real
     segments = record["segments"]
     assert row["core_s"] == pytest.approx(sum(s["wall_s"] * s["ranks"] for s in segments), rel=1e-5)
     assert 0 < row["core_s"] <= record["wall_time_s"] * record["ranks"] * (1 + 1e-5)
+    # the engine's CPU seconds, segment by segment: positive, and no more than its processes could use
+    assert all(s["cpu_s"] > 0 for s in segments)
+    assert row["cpu_s"] == pytest.approx(sum(s["cpu_s"] for s in segments), rel=1e-5)
+    assert 0 < row["cpu_s"] <= 2 * row["core_s"]  # one rank and its launcher
     assert row["core_s_estimate"] == pytest.approx(estimate, rel=1e-5) and row["steps"] == record["steps"]
     assert row["duration_s"] == scene["run"]["duration"] and row["width_m"] == scene["geometry"]["width"]
     # --previous-costs alone, and a run that has not finished, are refused before anything is written

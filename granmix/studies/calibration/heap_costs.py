@@ -20,10 +20,12 @@ __all__ = ["HEAP_COST_COLUMNS", "heap_run_costs", "keep_previous_costs"]
 
 #: Columns of the heap cost table: the case and its point, the heap's width (m) and fill
 #: time (s), the particles held at the end, the engine's time steps and ranks, its wall
-#: time (s), its core-seconds (each segment's wall time times its ranks) and the cost
+#: time (s), its core-seconds (each segment's wall time times its ranks), the CPU seconds
+#: its engine processes used (empty for runs that did not record them; below ``core_s``
+#: by the time the ranks waited for a core that something else held) and the cost
 #: model's estimate (core-seconds).
 HEAP_COST_COLUMNS: tuple[str, ...] = ("case", "R_d", "R_rho", "c_l0", "width_m", "duration_s", "particles", "steps",
-                                      "ranks", "wall_time_s", "core_s", "core_s_estimate")
+                                      "ranks", "wall_time_s", "core_s", "cpu_s", "core_s_estimate")
 
 
 def heap_run_costs(run_dirs: Iterable[str | Path]) -> "pd.DataFrame":
@@ -40,7 +42,7 @@ def heap_run_costs(run_dirs: Iterable[str | Path]) -> "pd.DataFrame":
 
     from granmix.core.errors import ConfigError
     from granmix.core.io import read_json
-    from granmix.runs.rundir import core_seconds, has_case_record, read_case_record, read_run_record
+    from granmix.runs.rundir import core_seconds, cpu_seconds, has_case_record, read_case_record, read_run_record
     from granmix.scenes.cost import estimate_cost
 
     rows = []
@@ -59,6 +61,7 @@ def heap_run_costs(run_dirs: Iterable[str | Path]) -> "pd.DataFrame":
                      "duration_s": scene.get("run", {}).get("duration"),
                      "particles": record.get("particles"), "steps": record["steps"], "ranks": record["ranks"],
                      "wall_time_s": record["wall_time_s"], "core_s": core_seconds(record),
+                     "cpu_s": cpu_seconds(record),
                      "core_s_estimate": estimate})
     return pd.DataFrame(rows, columns=list(HEAP_COST_COLUMNS))
 
