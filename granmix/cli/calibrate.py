@@ -160,7 +160,8 @@ def _fit_heap(args: argparse.Namespace) -> int:
     from granmix.core.io import make_dirs
     from granmix.grids.cases import load_grid
     from granmix.model.coefficients import save_coefficients
-    from granmix.studies.calibration.heap import CHECK_SERIES, analyse_heap_table, assign_roles, build_heap_set
+    from granmix.studies.calibration.heap import (CHECK_SERIES, analyse_heap_table, assign_roles, build_heap_set,
+                                                  grid_feed_length)
     from granmix.studies.calibration.report import crossing_table
     from granmix.studies.calibration.runs import read_table, write_table
 
@@ -178,8 +179,9 @@ def _fit_heap(args: argparse.Namespace) -> int:
     grid = load_grid(args.grid)
     table = assign_roles(grid, read_table(args.bins), check_series=args.check_series or CHECK_SERIES,
                          source=args.bins)
+    x_min = grid_feed_length(grid) if args.x_min is None else args.x_min
     result = analyse_heap_table(table, analysis=analysis, degree_R_d=args.degree_R_d, degree_R_rho=args.degree_R_rho,
-                                x_min_m=args.x_min, source=f"{args.bins} (--x-min)")
+                                x_min_m=x_min, source=f"{args.bins} (--x-min)")
     name = args.name or Path(args.output).stem
     cset = build_heap_set(grid, result, name=name, bins_name=args.bins, date=args.date)
     save_coefficients(cset, args.output)
@@ -282,9 +284,9 @@ def register(subparsers: Any) -> None:
     q.add_argument("--min-solid-fraction", type=float, default=None, metavar="PHI",
                    help="use bins at least this solid (default: the calibration schema's 0.45; 0 admits the dilute "
                         "top of the layer)")
-    q.add_argument("--x-min", type=float, default=0.0, metavar="M",
-                   help="use only the along-surface bins that start at least M metres from the feed wall (default "
-                        "0: all; the feed lands on the first geometry.feed_length, 0.02 m, of the heap)")
+    q.add_argument("--x-min", type=float, default=None, metavar="M",
+                   help="use only the along-surface bins that start at least M metres from the feed wall (default: "
+                        "the grid's geometry.feed_length, where the feed lands; 0 keeps every bin)")
     q.add_argument("--report", metavar="DIR", default=None,
                    help="also write fits.csv, surface-checks.csv, width-checks.csv, crossings.csv and fits.png "
                         "(bins, point fits and surfaces; with --chute also the chute's point fits) to this directory")

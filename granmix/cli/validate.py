@@ -22,7 +22,7 @@ def _validate(args: argparse.Namespace) -> int:
                           "and/or --accuracy STUDY_YAML ACCURACY_CSV")
     loaded = [load_coefficients(shipped_or_path(n)) for n in sets]
     table = validate_runs(args.run_dirs, loaded, args.previous, args.profile or ["linear"],
-                          accuracy=[tuple(pair) for pair in args.accuracy or []], own_fits=_own_fits(args.own_fit or []))
+                          accuracy=[tuple(pair) for pair in args.accuracy or []], own_fits=_own_fits(args.own_fit or [], args.own_fit_x_min))
     paths = write_validation(table, args.output, {cs.name: cs for cs in loaded})
     for _, r in rms_by_set(table).iterrows():
         print(f"{r['model']}: RMS(model - DEM) xbar_l = {r['rms']:.4f} over {r['cases']} case(s), "
@@ -31,7 +31,7 @@ def _validate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _own_fits(paths: list[str]) -> dict[str, Any]:
+def _own_fits(paths: list[str], x_min: float | None) -> dict[str, Any]:
     """Every case's own layer fit from the bins tables named (a case in two tables is refused)."""
     from granmix.core.errors import ConfigError
     from granmix.studies.calibration.heap import own_fit_sets
@@ -40,7 +40,8 @@ def _own_fits(paths: list[str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     where: dict[str, str] = {}
     for path in paths:
-        for case, cs in own_fit_sets(read_table(path), source=path).items():
+        for case, cs in own_fit_sets(read_table(path), source=f"{path} (--own-fit-x-min)" if x_min is not None
+                                     else path, x_min_m=x_min).items():
             if case in out:
                 raise ConfigError(f"--own-fit {path}: case {case} is also in {where[case]}; allowed: each case's "
                                   "bins in one table")
@@ -71,6 +72,9 @@ def register(subparsers: Any) -> None:
                    help="a heap bins table (`granmix calibrate measure-heap`): every case in it is also predicted "
                         "with its own layer's point fit of C_1 and C_2, the model 'own heap-layer fit' "
                         "(repeatable; docs/validation.md)")
+    p.add_argument("--own-fit-x-min", type=float, default=None, metavar="M",
+                   help="fit only the along-surface bins that start at least M metres from the feed wall (default: the "
+                        "scene's default geometry.feed_length, where the feed lands; 0 keeps every bin)")
     from granmix.studies.validation import PROFILES
 
     p.add_argument("--profile", action="append", choices=PROFILES,

@@ -57,7 +57,7 @@ def synthetic_bins(grid, rng: np.random.Generator, *, check_shift: float = 0.0, 
                              "t_lo": 2.0, "t_hi": 10.0, "z_d_l": -1.0 - k % 6, "n_blocks": 8, "n_large": 200,
                              "n_small": 800, "solid_fraction": 0.56, "c_l": c, "c_l_se": 0.003, "shear_rate": 30.0,
                              "shear_rate_se": 1.0, "w_l": y * 30 * 0.002, "w_l_se": se * 0.06, "dcdz": 0.0, "y": y,
-                             "y_se": se, "y_diffusion": 0.0, "x_lo_m": 0.0, "x_hi_m": 0.05,
+                             "y_se": se, "y_diffusion": 0.0, "x_lo_m": 0.05, "x_hi_m": 0.1,
                              "inertial_number": 0.1, "u_m_s": 0.2, "delta_m": 0.012})
     return pd.DataFrame(rows, columns=list(HEAP_TABLE_COLUMNS))
 
@@ -170,23 +170,27 @@ def test_fit_heap_leaves_out_the_feed_zone_when_asked_and_refuses_a_cut_beyond_t
     bins.loc[along == 0, "y"] += 0.05
     write_table(bins, tmp_path / "bins.csv")
     errors = {}
-    for cut in (0.0, 0.03):
+    for cut in (0.0, 0.03, None):  # None: the default, the grid's feed region (0.02 m)
         out = tmp_path / f"set-{cut}.yaml"
+        extra = [] if cut is None else ["--x-min", str(cut)]
         assert main(["calibrate", "fit-heap", str(GRID), "bins.csv", "-o", str(out), "--report", f"report-{cut}",
-                     "--x-min", str(cut)]) == 0
+                     *extra]) == 0
         fits = pd.read_csv(tmp_path / f"report-{cut}" / "fits.csv")
         assert int(fits["n"].sum()) == (len(bins) if cut == 0 else int((along > 0).sum()))
         C_1, C_2 = (float(v) for v in load_coefficients(str(out)).evaluate(2.0, 2.0))
         t_1, t_2 = truth(2.0, 2.0)
         errors[cut] = abs((1 - 0.1) * (C_1 + C_2 * 0.1) - (1 - 0.1) * (t_1 + t_2 * 0.1))
         prov = yaml.safe_load(out.read_text())["provenance"]
-        if cut:
+        if cut is None:
+            assert "starting 0.02 m or more from the feed wall" in prov["method"]
+            assert "-o set-None.yaml (the fit" in prov["notes"]  # the default needs no option
+        elif cut:
             assert "starting 0.03 m or more from the feed wall" in prov["method"]
             assert "-o set-0.03.yaml --x-min 0.03 " in prov["notes"]  # the regeneration repeats the cut
         else:
-            assert "in every along-surface bin" in prov["method"] and "--x-min" not in prov["notes"]
+            assert "in every along-surface bin" in prov["method"] and "--x-min 0 " in prov["notes"]
     # the contaminated quarter biases y(0.1) by about 0.05 / 4; without it the fit finds the truth
-    assert errors[0.0] > 0.008 and errors[0.03] < 0.004, errors
+    assert errors[0.0] > 0.008 and errors[0.03] < 0.004 and errors[None] == errors[0.03], errors
     capsys.readouterr()
     assert main(["calibrate", "fit-heap", str(GRID), "bins.csv", "-o", "x.yaml", "--x-min", "0.2"]) != 0
     err = capsys.readouterr().err

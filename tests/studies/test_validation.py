@@ -210,7 +210,8 @@ def test_a_cases_own_layer_fit_predicts_it_and_no_segregation_leaves_the_deposit
     write_table(bins, tmp_path / "bins.csv")
     assert main(["validate", *map(str, runs), "--coefficients", "granmix-chute-v2", "--own-fit",
                  str(tmp_path / "bins.csv"), "-o", str(tmp_path / "val")]) == 0
-    assert f"case {ids[2]}: 2 bin(s) pass the selection, a fit needs 3" in capsys.readouterr().err
+    # the feed region's bins (the first along bin, from 0 m) are left out by default: one of the two
+    assert f"case {ids[2]}: 1 bin(s) pass the selection, a fit needs 3" in capsys.readouterr().err
     table = pd.read_csv(tmp_path / "val" / "cases.csv", dtype={"case": str})
     own = table[table["coefficients"] == OWN_FIT].set_index("case")
     assert list(own.index) == [ids[0], ids[1], ids[3]] and set(own["model"]) == {f"{OWN_FIT}, linear"}
@@ -235,6 +236,10 @@ def test_a_cases_own_layer_fit_predicts_it_and_no_segregation_leaves_the_deposit
                  str(tmp_path / "again.csv"), "-o", str(tmp_path / "val2")]) == 2
     assert re.search(rf"--own-fit \S*again.csv: case {ids[0]} is also in \S*bins.csv", capsys.readouterr().err)
     assert not (tmp_path / "val2").exists()
+    # with the feed region kept, the same case has its two bins
+    assert main(["validate", *map(str, runs), "--coefficients", "granmix-chute-v2", "--own-fit",
+                 str(tmp_path / "bins.csv"), "--own-fit-x-min", "0", "-o", str(tmp_path / "val3")]) == 0
+    assert f"(--own-fit-x-min): case {ids[2]}: 2 bin(s) pass the selection" in capsys.readouterr().err
 
 
 def test_a_set_read_from_a_file_is_named_by_its_own_name_in_every_table(tmp_path: Path) -> None:

@@ -29,7 +29,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from granmix.grids.cases import Grid
 
-__all__ = ["CHECK_SERIES", "WIDTH_CHECK_C_L", "OWN_FIT", "assign_roles", "downstream_of", "analyse_heap_table",
+__all__ = ["CHECK_SERIES", "WIDTH_CHECK_C_L", "OWN_FIT", "assign_roles", "feed_length_default", "grid_feed_length",
+           "downstream_of", "analyse_heap_table",
            "width_checks",
            "own_fit_sets", "build_heap_set"]
 
@@ -72,6 +73,18 @@ def assign_roles(grid: "Grid", table: "pd.DataFrame", *, check_series: Sequence[
     out = table.copy()
     out["role"] = cases.map(role)
     return out
+
+
+def feed_length_default() -> float:
+    """The scene schema's default ``geometry.feed_length`` (m): where the feed lands, by default."""
+    from granmix.core.schema import load_schema, schema_defaults
+
+    return float(schema_defaults(load_schema("scene"))["geometry"]["feed_length"])
+
+
+def grid_feed_length(grid: "Grid") -> float:
+    """The longest ``geometry.feed_length`` (m) of the grid's cases: the feed region to leave out."""
+    return max(float(case.get("geometry.feed_length")) for series in grid.series for case in series.cases)
 
 
 def downstream_of(table: "pd.DataFrame", x_min_m: float, *, source: str = "bins table") -> "pd.DataFrame":
@@ -152,7 +165,7 @@ def width_checks(fits: "pd.DataFrame", c_l: float = WIDTH_CHECK_C_L) -> "pd.Data
 
 
 def own_fit_sets(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = None,
-                 source: str = "bins table") -> dict[str, Any]:
+                 source: str = "bins table", x_min_m: float | None = None) -> dict[str, Any]:
     """Each case's own point fit of its heap bins, as a constant coefficient set with its errors.
 
     The bins of one run (``granmix calibrate measure-heap``), selected as :func:`analyse_heap_table`
@@ -164,7 +177,10 @@ def own_fit_sets(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = 
     ``R_rho`` over its fitted bins' ``c_l``. With it the continuum model predicts a heap
     from what its own layer measured: a miss then lies in the model's picture of the
     heap (depth, profile, feed zone), not in coefficients carried over from elsewhere.
-    A case with fewer than three selected bins gets no set (said on stderr).
+    A case with fewer than three selected bins gets no set (said on stderr). The bins of
+    the feed region are left out as the heap calibration leaves them out
+    (:func:`downstream_of`): ``x_min_m`` (m) defaults to the scene schema's
+    ``geometry.feed_length`` (:func:`feed_length_default`); 0 keeps every bin.
     """
     import datetime as dt
     import sys
@@ -177,7 +193,8 @@ def own_fit_sets(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = 
     from granmix.studies.calibration.fit import fit_point
 
     an = {**schema_defaults(load_schema("calibration"))["analysis"], **(analysis or {})}
-    sel = select_bins(table, min_solid_fraction=an["min_solid_fraction"], min_shear_rate=an["min_shear_rate"],
+    x_min = feed_length_default() if x_min_m is None else float(x_min_m)
+    sel = select_bins(downstream_of(table, x_min, source=source), min_solid_fraction=an["min_solid_fraction"], min_shear_rate=an["min_shear_rate"],
                       diffusion_correction=an["diffusion_correction"])
     out: dict[str, Any] = {}
     for case in dict.fromkeys(table["case"].astype(str)):
@@ -189,7 +206,8 @@ def own_fit_sets(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = 
         f = fit_point(g["c_l"].to_numpy(), g["y_fit"].to_numpy(), g["y_se"].to_numpy(), g["c_l_se"].to_numpy())
         R_d, R_rho = float(g["R_d"].iloc[0]), float(g["R_rho"].iloc[0])
         prov = {"source": f"{source}, case {case}",
-                "method": f"one point fit of the case's own heap bins ({f.n} bins, chi2/dof {f.chi2_dof:.2f})",
+                "method": f"one point fit of the case's own heap bins ({f.n} bins, chi2/dof {f.chi2_dof:.2f}"
+                          + (f", along-surface bins from {x_min:g} m" if x_min > 0 else "") + ")",
                 "date": dt.date.today().isoformat(), "engine": "the run's", "scene": f"the heap run of case {case}"}
         validity = Validity((R_d, R_d), (R_rho, R_rho), (float(f.c_range[0]), float(f.c_range[1])))
         out[case] = CoefficientSet.polynomial([[f.C_1]], [[f.C_2]], prov, validity, name=OWN_FIT,
@@ -197,7 +215,7 @@ def own_fit_sets(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = 
     return out
 
 
-def _fit_options(an: Mapping[str, Any], degree_R_d: int, degree_R_rho: int) -> str:
+def _fit_options(an: Mapping[str, Any], degree_R_d: int, degree_R_rho: int, x_min_default: float) -> str:
     """The ``fit-heap`` options that reproduce a fit's selection and surface degrees (empty for the defaults)."""
     from granmix.core.schema import load_schema, schema_defaults
 
@@ -205,8 +223,8 @@ def _fit_options(an: Mapping[str, Any], degree_R_d: int, degree_R_rho: int) -> s
     opts = ""
     if an["min_solid_fraction"] != defaults["min_solid_fraction"]:
         opts += f" --min-solid-fraction {an['min_solid_fraction']:g}"
-    if an.get("x_min_m", 0.0) > 0:
-        opts += f" --x-min {an['x_min_m']:g}"
+    if not math.isclose(an.get("x_min_m", 0.0), x_min_default, abs_tol=1e-12):
+        opts += f" --x-min {an.get('x_min_m', 0.0):g}"
     if degree_R_d != 1:
         opts += f" --degree-R-d {degree_R_d}"
     if degree_R_rho != 1:
@@ -255,8 +273,8 @@ def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_n
             "deep from the surface, from each run's steady start, errors from time blocks), both feeds of a point "
             f"pooled; bins with solid fraction >= {an['min_solid_fraction']:g} and shear rate >= "
             f"{an['min_shear_rate']:g} of the run's largest"
-            + (f", in along-surface bins starting {an['x_min_m']:g} m or more from the feed wall"
-               if an.get("x_min_m", 0.0) > 0 else ", in every along-surface bin")
+            + (f", in along-surface bins starting {an['x_min_m']:g} m or more from the feed wall (the feed region "
+               "left out)" if an.get("x_min_m", 0.0) > 0 else ", in every along-surface bin")
             + ", fitted to (1 - c_l)(C_1 + C_2 c_l) by weighted linear "
             "least squares, errors scaled by sqrt(chi2/dof) where above 1"
             + (", diffusion part added back" if an["diffusion_correction"] else "")
@@ -269,7 +287,7 @@ def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_n
             f"Width check at local c_l = {WIDTH_CHECK_C_L:g}, full-width heap against the fit: {widths}. "
             f"Regenerate: the runs and measure-heap as the header of {grid_name} gives them (series by series, so "
             f"that a check case another grid shares runs once, in that grid's results), then "
-            f"granmix calibrate fit-heap {grid_name} {bins} -o {name}.yaml{_fit_options(an, s1_deg, s2_deg)} "
+            f"granmix calibrate fit-heap {grid_name} {bins} -o {name}.yaml{_fit_options(an, s1_deg, s2_deg, grid_feed_length(grid))} "
             f"(the fit alone from the committed bins table needs only this last step). Point fits: {points}."
         ),
     }
