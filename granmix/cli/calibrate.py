@@ -165,17 +165,9 @@ def _fit_heap(args: argparse.Namespace) -> int:
     from granmix.studies.calibration.report import crossing_table
     from granmix.studies.calibration.runs import read_table, write_table
 
-    analysis: dict[str, float] = {}
-    if args.min_solid_fraction is not None:
-        from granmix.core.errors import ConfigError
-        from granmix.core.schema import load_schema
+    from granmix.cli.common import heap_selection
 
-        field = load_schema("calibration")["properties"]["analysis"]["properties"]["min_solid_fraction"]
-        lo, hi = field["minimum"], field["maximum"]
-        if not lo <= args.min_solid_fraction <= hi:
-            raise ConfigError(f"--min-solid-fraction {args.min_solid_fraction!r}: a bin's solid fraction, allowed {lo:g} "
-                              f"to {hi:g} (the calibration schema's analysis.min_solid_fraction)")
-        analysis["min_solid_fraction"] = args.min_solid_fraction
+    analysis = heap_selection(args)
     grid = load_grid(args.grid)
     table = assign_roles(grid, read_table(args.bins), check_series=args.check_series or CHECK_SERIES,
                          source=args.bins)
@@ -284,6 +276,9 @@ def register(subparsers: Any) -> None:
     q.add_argument("--min-solid-fraction", type=float, default=None, metavar="PHI",
                    help="use bins at least this solid (default: the calibration schema's 0.45; 0 admits the dilute "
                         "top of the layer)")
+    q.add_argument("--min-shear-rate", type=float, default=None, metavar="F",
+                   help="use bins sheared at least this fraction of their run's largest shear rate (default: the "
+                        "calibration schema's 0.1; higher keeps the fast top of the layer, where the flux is)")
     q.add_argument("--x-min", type=float, default=None, metavar="M",
                    help="use only the along-surface bins that start at least M metres from the feed wall (default: "
                         "the grid's geometry.feed_length, where the feed lands; 0 keeps every bin)")

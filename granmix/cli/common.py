@@ -180,3 +180,37 @@ def add_workdir_option(p: argparse.ArgumentParser, *, required: bool = False, de
     if old:
         p.add_argument(old, dest="workdir", action=_Deprecated, new="-w/--workdir", metavar="DIR",
                        default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+
+
+#: The bin-selection options of ``fit-heap`` (and ``validate``'s own fits): option, field of
+#: the calibration schema's ``analysis``, what the number is.
+SELECTION_OPTIONS: tuple[tuple[str, str, str], ...] = (
+    ("min_solid_fraction", "--min-solid-fraction", "a bin's solid fraction"),
+    ("min_shear_rate", "--min-shear-rate", "a fraction of the run's largest shear rate"),
+)
+
+
+def heap_selection(args: argparse.Namespace, prefix: str = "") -> dict[str, float]:
+    """The selection options given (``prefix`` before each option's name), checked against the schema's bounds.
+
+    Raises
+    ------
+    ConfigError
+        When a value lies outside its field's range (naming the option, the value and the range).
+    """
+    from granmix.core.errors import ConfigError
+    from granmix.core.schema import load_schema
+
+    fields = load_schema("calibration")["properties"]["analysis"]["properties"]
+    analysis: dict[str, float] = {}
+    for key, option, what in SELECTION_OPTIONS:
+        value = getattr(args, prefix.replace("-", "_") + key, None)
+        if value is None:
+            continue
+        lo, hi = fields[key]["minimum"], fields[key]["maximum"]
+        if not lo <= value <= hi:
+            name = "--" + prefix + option[2:]
+            raise ConfigError(f"{name} {value!r}: {what}, allowed {lo:g} to {hi:g} (the calibration schema's "
+                              f"analysis.{key})")
+        analysis[key] = value
+    return analysis

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from granmix.cli.common import use_agg
+from granmix.cli.common import heap_selection, use_agg
 
 
 def _validate(args: argparse.Namespace) -> int:
@@ -20,9 +20,10 @@ def _validate(args: argparse.Namespace) -> int:
 
         raise ConfigError("validate: nothing to predict; give analysed heap run directories, --previous CASES_CSV "
                           "and/or --accuracy STUDY_YAML ACCURACY_CSV")
+    own = _own_fits(args.own_fit or [], args.own_fit_x_min, heap_selection(args, "own-fit-"))
     loaded = [load_coefficients(shipped_or_path(n)) for n in sets]
     table = validate_runs(args.run_dirs, loaded, args.previous, args.profile or ["linear"],
-                          accuracy=[tuple(pair) for pair in args.accuracy or []], own_fits=_own_fits(args.own_fit or [], args.own_fit_x_min))
+                          accuracy=[tuple(pair) for pair in args.accuracy or []], own_fits=own)
     paths = write_validation(table, args.output, {cs.name: cs for cs in loaded})
     for _, r in rms_by_set(table).iterrows():
         print(f"{r['model']}: RMS(model - DEM) xbar_l = {r['rms']:.4f} over {r['cases']} case(s), "
@@ -31,7 +32,7 @@ def _validate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _own_fits(paths: list[str], x_min: float | None) -> dict[str, Any]:
+def _own_fits(paths: list[str], x_min: float | None, analysis: dict[str, float]) -> dict[str, Any]:
     """Every case's own layer fit from the bins tables named (a case in two tables is refused)."""
     from granmix.core.errors import ConfigError
     from granmix.studies.calibration.heap import own_fit_sets
@@ -41,7 +42,7 @@ def _own_fits(paths: list[str], x_min: float | None) -> dict[str, Any]:
     where: dict[str, str] = {}
     for path in paths:
         for case, cs in own_fit_sets(read_table(path), source=f"{path} (--own-fit-x-min)" if x_min is not None
-                                     else path, x_min_m=x_min).items():
+                                     else path, x_min_m=x_min, analysis=analysis).items():
             if case in out:
                 raise ConfigError(f"--own-fit {path}: case {case} is also in {where[case]}; allowed: each case's "
                                   "bins in one table")
@@ -72,6 +73,9 @@ def register(subparsers: Any) -> None:
                    help="a heap bins table (`granmix calibrate measure-heap`): every case in it is also predicted "
                         "with its own layer's point fit of C_1 and C_2, the model 'own heap-layer fit' "
                         "(repeatable; docs/validation.md)")
+    p.add_argument("--own-fit-min-shear-rate", type=float, default=None, metavar="F",
+                   help="fit only the bins sheared at least this fraction of their run's largest shear rate "
+                        "(default: the calibration schema's 0.1)")
     p.add_argument("--own-fit-x-min", type=float, default=None, metavar="M",
                    help="fit only the along-surface bins that start at least M metres from the feed wall (default: the "
                         "scene's default geometry.feed_length, where the feed lands; 0 keeps every bin)")

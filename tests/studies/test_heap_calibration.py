@@ -217,3 +217,27 @@ def test_the_fits_figure_draws_another_calibrations_point_fit_in_the_panel_of_it
         assert "chute point fit" in [t.get_text() for t in fig.legends[0].get_texts()]
     finally:
         plt.close(fig)
+
+
+def test_fit_heap_keeps_only_the_faster_sheared_bins_when_asked_and_says_so(grid, tmp_path: Path, monkeypatch,
+                                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    from granmix.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    bins = synthetic_bins(grid, np.random.default_rng(10))
+    slow = bins.index[::4]
+    bins.loc[slow, "shear_rate"] = 5.0  # a sixth of the others' 30 per second: kept at 0.1, not at 0.25
+    write_table(bins, tmp_path / "bins.csv")
+    for f, n in ((None, len(bins)), (0.25, len(bins) - len(slow))):
+        extra = [] if f is None else ["--min-shear-rate", str(f)]
+        out = tmp_path / f"set-{f}.yaml"
+        assert main(["calibrate", "fit-heap", str(GRID), "bins.csv", "-o", str(out), "--report", f"r-{f}", *extra]) == 0
+        assert int(pd.read_csv(tmp_path / f"r-{f}" / "fits.csv")["n"].sum()) == n
+        prov = yaml.safe_load(out.read_text())["provenance"]
+        assert f"shear rate >= {0.1 if f is None else f:g} of the run's largest" in prov["method"]
+        assert ("--min-shear-rate 0.25" in prov["notes"]) == (f is not None)
+    capsys.readouterr()
+    assert main(["calibrate", "fit-heap", str(GRID), "bins.csv", "-o", "x.yaml", "--min-shear-rate", "1.5"]) != 0
+    err = capsys.readouterr().err
+    assert "--min-shear-rate 1.5: a fraction of the run's largest shear rate, allowed 0 to 1" in err
+    assert not (tmp_path / "x.yaml").exists()

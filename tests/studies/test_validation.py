@@ -240,6 +240,12 @@ def test_a_cases_own_layer_fit_predicts_it_and_no_segregation_leaves_the_deposit
     assert main(["validate", *map(str, runs), "--coefficients", "granmix-chute-v2", "--own-fit",
                  str(tmp_path / "bins.csv"), "--own-fit-x-min", "0", "-o", str(tmp_path / "val3")]) == 0
     assert f"(--own-fit-x-min): case {ids[2]}: 2 bin(s) pass the selection" in capsys.readouterr().err
+    # a selection outside the schema's range is refused before anything is predicted
+    assert main(["validate", *map(str, runs), "--own-fit", str(tmp_path / "bins.csv"), "--own-fit-min-shear-rate", "2",
+                 "-o", str(tmp_path / "val4")]) == 2
+    assert "--own-fit-min-shear-rate 2.0: a fraction of the run's largest shear rate, allowed 0 to 1" in \
+        capsys.readouterr().err
+    assert not (tmp_path / "val4").exists()
 
 
 def test_a_set_read_from_a_file_is_named_by_its_own_name_in_every_table(tmp_path: Path) -> None:

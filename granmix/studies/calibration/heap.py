@@ -223,6 +223,8 @@ def _fit_options(an: Mapping[str, Any], degree_R_d: int, degree_R_rho: int, x_mi
     opts = ""
     if an["min_solid_fraction"] != defaults["min_solid_fraction"]:
         opts += f" --min-solid-fraction {an['min_solid_fraction']:g}"
+    if an["min_shear_rate"] != defaults["min_shear_rate"]:
+        opts += f" --min-shear-rate {an['min_shear_rate']:g}"
     if not math.isclose(an.get("x_min_m", 0.0), x_min_default, abs_tol=1e-12):
         opts += f" --x-min {an.get('x_min_m', 0.0):g}"
     if degree_R_d != 1:
