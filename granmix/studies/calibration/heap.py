@@ -7,7 +7,8 @@ table's columns; this module fits them exactly as the chute calibration does
 (:func:`granmix.studies.calibration.build.analyse_table`: bin selection, the per-point
 weighted fit of ``(1 - c_l)(C_1 + C_2 c_l)``, the polynomial surfaces in
 ``(ln R_d, ln R_rho)``, the surface, seed and sanity checks) and writes the set with its
-provenance (:func:`build_heap_set`).
+provenance (:func:`build_heap_set`). The bins under the feed are left out first
+(:func:`downstream_of`): the feed stream crosses the layer there.
 
 The grid file (``workflow/config/heap-calibration.yaml``) says which case belongs to
 which series; the bins of a case carry its id. Cases of the *check* series (by default
@@ -30,9 +31,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from granmix.grids.cases import Grid
 
 __all__ = ["CHECK_SERIES", "WIDTH_CHECK_C_L", "OWN_FIT", "assign_roles", "feed_length_default", "grid_feed_length",
-           "downstream_of", "analyse_heap_table",
-           "width_checks",
-           "own_fit_sets", "build_heap_set"]
+           "downstream_of", "analyse_heap_table", "width_checks", "own_fit_sets", "build_heap_set"]
 
 #: The series whose cases check the grid's heap width instead of joining the fit: a case
 #: run for the check alone, and two the 40 cm map shares (same overrides, same ids).
