@@ -34,23 +34,20 @@ def heap_run_costs(run_dirs: Iterable[str | Path]) -> "pd.DataFrame":
     Raises
     ------
     ConfigError
-        When a directory has no ``run.json`` (the run has not finished) or no scene.
+        When a directory has no ``run.json`` (the run has not finished) or no scene record.
     """
     import warnings
 
     import pandas as pd
 
-    from granmix.core.errors import ConfigError
-    from granmix.core.io import read_json
-    from granmix.runs.rundir import core_seconds, cpu_seconds, has_case_record, read_case_record, read_run_record
+    from granmix.runs.rundir import (core_seconds, cpu_seconds, has_case_record, load_run, read_case_record,
+                                     read_run_record)
     from granmix.scenes.cost import estimate_cost
 
     rows = []
     for d in map(Path, run_dirs):
         record = read_run_record(d)
-        if not (d / "scene.json").exists():
-            raise ConfigError(f"{d / 'scene.json'}: no such file; allowed: a run directory `granmix scene` rendered")
-        scene = read_json(d / "scene.json")["scene"]
+        scene, _ = load_run(d)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the scene's warnings were given when it was rendered
             estimate = estimate_cost(scene).core_seconds
