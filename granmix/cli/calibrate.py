@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from granmix.cli.common import add_liggghts_option, add_mpi_option, add_workdir_option, liggghts_executable, mpi_launcher
+from granmix.cli.common import (add_layer_cut_options, add_liggghts_option, add_mpi_option, add_workdir_option,
+                                liggghts_executable, mpi_launcher)
 
 
 def _shard(text: str) -> tuple[int, int]:
@@ -276,12 +277,7 @@ def register(subparsers: Any) -> None:
     q.add_argument("--min-solid-fraction", type=float, default=None, metavar="PHI",
                    help="use bins at least this solid (default: the calibration schema's 0.45; 0 admits the dilute "
                         "top of the layer)")
-    q.add_argument("--min-shear-rate", type=float, default=None, metavar="F",
-                   help="use bins sheared at least this fraction of their run's largest shear rate (default: the "
-                        "calibration schema's 0.1; higher keeps the fast top of the layer, where the flux is)")
-    q.add_argument("--x-min", type=float, default=None, metavar="M",
-                   help="use only the along-surface bins that start at least M metres from the feed wall (default: "
-                        "the grid's geometry.feed_length, where the feed lands; 0 keeps every bin)")
+    add_layer_cut_options(q, x_min_default="the grid's geometry.feed_length")
     q.add_argument("--report", metavar="DIR", default=None,
                    help="also write fits.csv, surface-checks.csv, width-checks.csv, crossings.csv and fits.png "
                         "(bins, point fits and surfaces; with --chute also the chute's point fits) to this directory")

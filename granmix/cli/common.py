@@ -214,3 +214,17 @@ def heap_selection(args: argparse.Namespace, prefix: str = "") -> dict[str, floa
                               f"analysis.{key})")
         analysis[key] = value
     return analysis
+
+
+def add_layer_cut_options(p: argparse.ArgumentParser, prefix: str = "", *, x_min_default: str) -> None:
+    """``--{prefix}min-shear-rate`` and ``--{prefix}x-min``: which heap-layer bins a fit takes.
+
+    Read back by :func:`heap_selection` (the shear-rate floor) and as ``args.<prefix>x_min``
+    (m; ``None`` for the default, which ``x_min_default`` describes).
+    """
+    p.add_argument(f"--{prefix}min-shear-rate", type=float, default=None, metavar="F",
+                   help="fit only the bins sheared at least this fraction of their run's largest shear rate (default: "
+                        "the calibration schema's 0.1; higher keeps the fast top of the layer, where the flux is)")
+    p.add_argument(f"--{prefix}x-min", type=float, default=None, metavar="M",
+                   help=f"fit only the along-surface bins that start at least M metres from the feed wall (default: "
+                        f"{x_min_default}, where the feed lands; 0 keeps every bin)")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from granmix.cli.common import heap_selection, use_agg
+from granmix.cli.common import add_layer_cut_options, heap_selection, use_agg
 
 
 def _validate(args: argparse.Namespace) -> int:
@@ -73,12 +73,7 @@ def register(subparsers: Any) -> None:
                    help="a heap bins table (`granmix calibrate measure-heap`): every case in it is also predicted "
                         "with its own layer's point fit of C_1 and C_2, the model 'own heap-layer fit' "
                         "(repeatable; docs/validation.md)")
-    p.add_argument("--own-fit-min-shear-rate", type=float, default=None, metavar="F",
-                   help="fit only the bins sheared at least this fraction of their run's largest shear rate "
-                        "(default: the calibration schema's 0.1)")
-    p.add_argument("--own-fit-x-min", type=float, default=None, metavar="M",
-                   help="fit only the along-surface bins that start at least M metres from the feed wall (default: the "
-                        "scene's default geometry.feed_length, where the feed lands; 0 keeps every bin)")
+    add_layer_cut_options(p, "own-fit-", x_min_default="the scene's default geometry.feed_length")
     from granmix.studies.validation import PROFILES
 
     p.add_argument("--profile", action="append", choices=PROFILES,
