@@ -8,8 +8,12 @@ dumps written so far with the deposit analysis' own criteria
 streamwise bin is that of the last dump. Deposited particles deeper than ``depth`` large
 diameters below that bottom are *retired*: written to ``control/retired.<step>.csv`` and
 removed from the simulation; deposited particles between ``skin`` and ``depth`` are
-*held* fixed (``fix freeze``, velocities zeroed) so the flowing layer still runs over a
-rough granular bed. The analysis puts the retired particles back, at rest, into every dump from their
+*held* fixed (velocities zeroed, taken out of the integrated group) so the flowing layer
+still runs over a rough granular bed whose contacts keep their constants. ``fix freeze`` is
+not used: LIGGGHTS' granular pair style gives a contact with a frozen particle the moving
+particle's mass as effective mass, so a large particle on frozen small ones met dashpots
+about the mass ratio too strong, and one caged by many of them was integrated unstably
+(it threw the particles around it out of the box at ``R_d = 2.5``, docs/cost.md). The analysis puts the retired particles back, at rest, into every dump from their
 retirement on (:mod:`granmix.measure.retired`), so a retiring run is measured like any other.
 
 In a bin without a flowing layer in the newest dump (a heap's flow is intermittent) the
@@ -27,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from granmix.core.constants import GRAVITY
-from granmix.core.errors import AnalysisError
+from granmix.core.errors import AnalysisError, ConfigError
 from granmix.core.io import make_dirs, write_text_atomic
 from granmix.measure.centroid import deposition_steps
 from granmix.measure.dumps import dump_files, read_frames
@@ -36,6 +40,7 @@ from granmix.measure.retired import read_retired, write_retired_table
 from granmix.measure.parallel import Communicator
 from granmix.measure.surface import bin_edges, bin_index
 from granmix.runs.rundir import load_run
+from granmix.scenes.heap import INTEGRATED_GROUP
 from granmix.runs.segments import CONTROL_DIR, Controller, Decision, saved_decision, saved_decisions
 
 #: Streamwise bins of the flowing layer's bottom the retirement uses (as the analysis).
@@ -102,24 +107,12 @@ class RetireController(Controller):
         make_dirs(control)
         dep = deposition_steps(tracks.first_seen[final.ids], tracks.last_flow[0, final.ids], tracks.steps)
         _write_retired(control / f"retired.{step}.csv", rundir, step, final, retire, dep * self.dt, self.dt)
-        lines = _commands(retire_ids=final.ids[retire], hold_ids=final.ids[hold],
-                          held_before=_held_before(rundir, step))
+        lines = _commands(retire_ids=final.ids[retire], hold_ids=final.ids[hold])
         include = f"{CONTROL_DIR}/commands.{step}.liggghts"
         write_text_atomic(Path(rundir) / include, "\n".join(lines) + "\n")
         record = {"retired": int(retire.sum()), "held": int(hold.sum()),
                   "in_simulation": int(final.ids.size - gone.sum() - retire.sum())}
         return Decision(step=step, include=include, reason="retirement", record=record)
-
-
-    def carry(self, rundir: Path, step: int) -> str | None:
-        """At a segment end where no retirement falls (another controller cut the run): the
-        commands that hold the skin again (fixes are not in restart files; groups are)."""
-        if not _held_before(rundir, step):
-            return None
-        include = f"{CONTROL_DIR}/commands.{step}.liggghts"
-        write_text_atomic(Path(rundir) / include, "# granmix: hold the skin again (granmix.measure.control)\n"
-                                                  "fix             hold held freeze\n")
-        return include
 
 
 def buried(tracks: Tracks, plan: FramePlan, *, depth: float, skin: float) -> tuple[np.ndarray, np.ndarray]:
@@ -193,13 +186,14 @@ def _dump_step(path: Path) -> int:
     return int(match.group(1)) if match else -1
 
 
-def _held_before(rundir: Path, step: int) -> bool:
-    """Whether a retirement before ``step`` held particles (the restart file then has the group)."""
-    return any(d.step < step and d.record.get("held", 0) > 0 for d in saved_decisions(rundir))
+def _commands(*, retire_ids: np.ndarray, hold_ids: np.ndarray) -> list[str]:
+    """LIGGGHTS commands that remove the retired particles and hold the skin fixed.
 
-
-def _commands(*, retire_ids: np.ndarray, hold_ids: np.ndarray, held_before: bool) -> list[str]:
-    """LIGGGHTS commands that remove the retired particles and hold the skin fixed."""
+    A held particle is at rest and out of :data:`granmix.scenes.heap.INTEGRATED_GROUP`, the
+    group the integrator and the feed use: forces still act on it and it acts on its
+    neighbours with the contact constants of its pair, but it never moves. Groups are kept
+    in restart files, so a resumed segment holds the skin without a command.
+    """
     # A held particle stays held until it is retired: releasing one could let it fall into
     # the space a retired particle left (the held skin is the lid over the retired deposit).
     lines = ["# granmix: retire the buried deposit and hold the skin (granmix.measure.control)"]
@@ -208,9 +202,8 @@ def _commands(*, retire_ids: np.ndarray, hold_ids: np.ndarray, held_before: bool
         lines += ["delete_atoms    group retired compress no", "group           retired delete"]
     if hold_ids.size:
         lines += group_commands("held", hold_ids)
-        lines += ["set             group held vx 0.0 vy 0.0 vz 0.0 omegax 0.0 omegay 0.0 omegaz 0.0"]
-    if hold_ids.size or held_before:
-        lines.append("fix             hold held freeze")
+        lines += ["set             group held vx 0.0 vy 0.0 vz 0.0 omegax 0.0 omegay 0.0 omegaz 0.0",
+                  f"group           {INTEGRATED_GROUP} subtract {INTEGRATED_GROUP} held"]
     return lines
 
 
@@ -238,6 +231,11 @@ def controller_for(rundir: str | Path) -> Controller | None:
     _, derived = load_run(rundir)
     parts: list[Controller] = []
     if derived.get("retire"):
+        if derived.get("integrated_group") != INTEGRATED_GROUP:
+            # its input integrates every particle: the skin this controller holds would fall
+            raise ConfigError(f"{rundir}: the run directory retires its deposit but its derived scene has no "
+                              f"integrated_group {INTEGRATED_GROUP!r} (it was written by a granmix that held the "
+                              "skin with fix freeze); write it again with `granmix render` or `granmix case`")
         parts.append(RetireController(derived))
     if derived.get("stop_when"):
         parts.append(StopController(derived))
@@ -329,8 +327,7 @@ class Controllers(Controller):
 
     def decide(self, rundir: Path, step: int) -> Decision:
         """Each part whose interval ends here decides, stopping parts first: a stop wins and
-        the parts after it do not act (nothing is retired at the step a run stops); a part
-        that is not due here may carry commands over (the held skin's freeze)."""
+        the parts after it do not act (nothing is retired at the step a run stops)."""
         decisions: list[Decision] = []
         includes: list[str] = []
         for part in sorted(self.parts, key=lambda p: not isinstance(p, StopController)):
@@ -341,8 +338,6 @@ class Controllers(Controller):
                     includes.append(d.include)
                 if d.stop:
                     break
-            elif (carry := getattr(part, "carry", None)) is not None and (inc := carry(rundir, step)):
-                includes.append(inc)
         stop = next((d for d in decisions if d.stop), None)
         record: dict[str, Any] = {}
         for d in decisions:

@@ -80,10 +80,21 @@ def derive(scene: Mapping[str, Any]) -> dict[str, Any]:
     retire = retire_settings(scene, engine)
     if retire is not None:
         out["retire"] = retire
+        # The held skin is held by leaving it out of the integration, not by fix freeze:
+        # the granular pair style gives a contact with a frozen particle the moving
+        # particle's mass as its effective mass, which multiplies the dashpot of a large
+        # particle on a frozen small one by about the mass ratio and, on a large particle
+        # caged by frozen small ones, makes the explicit integration unstable (docs/cost.md).
+        out["integrated_group"] = INTEGRATED_GROUP
     stop = stop_settings(scene, engine)
     if stop is not None:
         out["stop_when"] = stop
     return out
+
+
+#: The LIGGGHTS group a retiring heap integrates: every particle the feed inserts joins it,
+#: a held particle leaves it (:mod:`granmix.measure.control`).
+INTEGRATED_GROUP = "free"
 
 
 def stop_settings(scene: Mapping[str, Any], engine: Mapping[str, Any]) -> dict[str, Any] | None:

@@ -18,7 +18,9 @@ from granmix.runs.runner import run
 from granmix.runs.segments import Decision
 from tests.synthetic import write_frame
 
-RETIRE = {"run": {"duration": 1.2, "retire": {"interval": 0.2, "depth": 2, "skin": 1}}}
+#: A held band two large diameters thick, as the heap calibration's (depth 4, skin 2); one
+#: diameter thick let 5 of 878 particles through its holes in this scene.
+RETIRE = {"run": {"duration": 1.2, "retire": {"interval": 0.2, "depth": 3, "skin": 1}}}
 
 
 def test_id_ranges_and_group_lines() -> None:
@@ -134,6 +136,19 @@ def test_runner_refuses_a_retiring_scene_without_its_controller(tmp_path: Path) 
         run(out, progress=False)
 
 
+def test_a_retiring_run_directory_that_held_its_skin_with_fix_freeze_is_refused(tmp_path: Path) -> None:
+    """Written before the skin left the integrated group, its input integrates every
+    particle: resumed, the held skin would fall. It is refused before anything runs."""
+    from granmix.core.errors import ConfigError
+
+    out = render("tiny", tmp_path / "run", RETIRE)
+    record = json.loads((out / "scene.json").read_text())
+    del record["derived"]["integrated_group"]
+    (out / "scene.json").write_text(json.dumps(record))
+    with pytest.raises(ConfigError, match=r"run.*no integrated_group 'free'.*granmix render"):
+        controller_for(out)
+
+
 def test_stop_rule_uses_the_floor_and_waits_for_a_steady_deposit() -> None:
     from granmix.measure.control import stop_rule
 
@@ -211,3 +226,60 @@ def test_a_stop_wins_and_nothing_else_acts_at_that_step(tmp_path: Path) -> None:
     both = Controllers([retire, stop])
     decision = both.decide(tmp_path, 10)
     assert decision.stop and decision.include is None and retire.calls == 0
+
+
+@pytest.mark.liggghts
+@pytest.mark.parametrize("held", ["small", "large"])
+def test_a_held_particle_stays_put_and_keeps_its_pairs_contact_constants(
+        liggghts_exe: str, tmp_path: Path, held: str) -> None:
+    """A free particle bouncing off a held one is a mass on the pair's spring and dashpot
+    against a fixed point: the rebound is the closed-form ``e = exp(-pi zeta / sqrt(1 -
+    zeta^2))`` with ``zeta = gamma_n m_eff / (2 sqrt(k_n m))``, ``m_eff`` the pair's and
+    ``m`` the free particle's mass. ``fix freeze`` would have put ``m`` for ``m_eff``: a
+    large particle on a frozen small one is then overdamped and does not bounce at all."""
+    import math
+    import subprocess
+
+    from granmix.measure.control import _commands
+    from granmix.scenes.heap import INTEGRATED_GROUP, derive
+    from granmix.scenes.layering import load_scene
+
+    scene = load_scene("paper", {"species": {"R_d": 2.5}, "feed": {"c_l": 0.5}})
+    d = derive(scene)
+    kinds = {s["species"]: s for s in d["species"]}
+    fixed, moving = kinds[held], kinds["small" if held == "large" else "large"]
+    mass = {k: s["density"] * math.pi * s["diameter"] ** 3 / 6 for k, s in kinds.items()}
+    contact = d["contacts"][fixed["type"] - 1][moving["type"] - 1]
+    m_eff = mass["small"] * mass["large"] / (mass["small"] + mass["large"])
+    m = mass["small" if held == "large" else "large"]
+    zeta = contact["gamma_n"] * m_eff / (2 * math.sqrt(contact["k_n"] * m))
+    expected = math.exp(-math.pi * zeta / math.sqrt(1 - zeta * zeta))
+    t_c = math.pi / math.sqrt(contact["k_n"] / m * (1 - zeta * zeta))
+    gap, speed = 0.05 * moving["diameter"], 0.1
+    x1 = 0.5 * (fixed["diameter"] + moving["diameter"]) + gap
+    dt = t_c / 400
+    steps = int((gap / speed + 3 * t_c) / dt)
+    rows = [" ".join(f"{c[k]:.10g}" for row in d["contacts"] for c in row) for k in ("k_n", "k_t", "gamma_n", "gamma_t")]
+    lines = ["atom_style granular", "atom_modify map array", "boundary f f f", "newton off", "communicate single vel yes",
+             "units si", "region domain block -0.02 0.03 -0.01 0.01 -0.01 0.01 units box", f"create_box {d['n_types']} domain",
+             "neighbor 0.001 bin", "neigh_modify delay 0",
+             *(f"fix m_{n} all property/global {n} peratomtypepair {d['n_types']} {r}"
+               for n, r in zip(("kn", "kt", "gamman", "gammat"), rows)),
+             f"fix m_mu all property/global coefficientFriction peratomtypepair {d['n_types']} "
+             + " ".join("0.5" for _ in range(d["n_types"] ** 2)),
+             "pair_style gran model hooke/stiffness tangential history", "pair_coeff * *", f"timestep {dt:.10g}",
+             f"create_atoms {fixed['type']} single 0.0 0.0 0.0 units box",
+             f"create_atoms {moving['type']} single {x1:.10g} 0.0 0.0 units box",
+             f"group {INTEGRATED_GROUP} type 1 2", f"fix integr {INTEGRATED_GROUP} nve/sphere",
+             f"set atom 1 diameter {fixed['diameter']:.10g} density {fixed['density']:.10g}",
+             f"set atom 2 diameter {moving['diameter']:.10g} density {moving['density']:.10g} vx {-speed}",
+             "run 0 post no", *_commands(retire_ids=np.array([], int), hold_ids=np.array([1])),
+             "variable x1 equal x[1]", "variable v2 equal vx[2]",
+             "thermo_style custom step v_x1 v_v2", "thermo_modify format float %.12g", f"thermo {steps}",
+             f"run {steps}"]
+    (tmp_path / "in.hold").write_text("\n".join(lines) + "\n")
+    out = subprocess.run([liggghts_exe, "-in", "in.hold", "-log", "none"], cwd=tmp_path, capture_output=True,
+                         text=True, check=True).stdout
+    last = [ln.split() for ln in out.splitlines() if ln.split()[:1] == [str(steps)]][-1]
+    assert float(last[1]) == 0.0  # the held particle never moved
+    assert float(last[2]) / speed == pytest.approx(expected, rel=0.02)
