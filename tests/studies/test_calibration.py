@@ -303,6 +303,25 @@ def test_shear_trend_finds_a_dependence_on_the_shear_rate() -> None:
     assert np.allclose(tilted["shear_trend"], -0.02, atol=4 * tilted["shear_trend_se"])
 
 
+def test_the_inertial_term_is_found_where_the_layer_has_it_and_only_there() -> None:
+    """A heap table carries the inertial number: ``C_I`` comes back as put in, and is
+    nought within its error where ``y`` does not depend on ``I``. A chute table has no
+    such column and no such test."""
+    rng = np.random.default_rng(7)
+    t = _table_from_model(rng)
+    t = t[t["role"] == "fit"].copy()
+    assert "C_I" not in fit_table(select_bins(t, min_shear_rate=0.0)).columns
+    t["inertial_number"] = np.exp(rng.uniform(np.log(0.02), np.log(0.5), len(t)))
+    flat = fit_table(select_bins(t, min_shear_rate=0.0))
+    assert np.all(np.abs(flat["C_I"] / flat["C_I_se"]) < 3.5)
+    t["y"] = t["y"] - 0.03 * (1 - t["c_l"]) * np.log(t["inertial_number"] / 0.1)
+    tilted = fit_table(select_bins(t, min_shear_rate=0.0))
+    assert np.all(tilted["C_I"] / tilted["C_I_se"] < -3) and np.all(tilted["delta_chi2_I"] > 9)
+    assert np.allclose(tilted["C_I"], -0.03, atol=4 * tilted["C_I_se"])
+    # the quadratic part is the model's still
+    assert np.allclose(tilted["C_1"], flat["C_1"], atol=0.05)
+
+
 def test_an_extended_calibration_keeps_the_earlier_tables_rows_of_cases_not_measured_again() -> None:
     from granmix.studies.calibration.runs import keep_previous
 

@@ -179,7 +179,9 @@ def fit_table(table: "pd.DataFrame", *, c_l_errors: bool = True) -> "pd.DataFram
     pandas.DataFrame
         Columns ``role, R_d, R_rho, n, C_1, C_1_se, C_2, C_2_se, cov_12, chi2, dof,
         chi2_dof, p_value, scale, c_min, c_max, C_3, C_3_se, delta_chi2, shear_trend,
-        shear_trend_se`` (the last two from :func:`_shear_trend`).
+        shear_trend_se`` (the last two from :func:`_shear_trend`); a table with an
+        ``inertial_number`` column (the heap's layer) adds ``C_I, C_I_se, delta_chi2_I``
+        (:func:`_inertial_term`).
     """
     import pandas as pd
 
@@ -190,15 +192,41 @@ def fit_table(table: "pd.DataFrame", *, c_l_errors: bool = True) -> "pd.DataFram
         f = fit_point(g["c_l"].to_numpy(), g["y_fit"].to_numpy(), g["y_se"].to_numpy(),
                       g["c_l_se"].to_numpy() if c_l_errors else None)
         trend, trend_se = _shear_trend(f, g)
+        inertial = _inertial_term(f, g) if "inertial_number" in g else {}
         out.append({
             "role": role, "R_d": R_d, "R_rho": R_rho, "n": f.n,
             "C_1": f.C_1, "C_1_se": f.C_1_se, "C_2": f.C_2, "C_2_se": f.C_2_se,
             "cov_12": float(f.cov[0, 1] * f.scale**2), "chi2": f.chi2, "dof": f.dof, "chi2_dof": f.chi2_dof,
             "p_value": f.p_value, "scale": f.scale, "c_min": f.c_range[0], "c_max": f.c_range[1],
             "C_3": f.cubic_C_3, "C_3_se": f.cubic_C_3_se, "delta_chi2": f.cubic_delta_chi2,
-            "shear_trend": trend, "shear_trend_se": trend_se,
+            "shear_trend": trend, "shear_trend_se": trend_se, **inertial,
         })
     return pd.DataFrame(out)
+
+
+#: Reference inertial number of the form test's ``ln(I / I_REF)`` term (dimensionless).
+I_REF = 0.1
+
+
+def _inertial_term(f: PointFit, g: "pd.DataFrame") -> dict[str, float]:
+    """The form test of an inertial-number term, for tables that carry ``inertial_number``
+    (the heap's layer): ``y = (1 - c)(C_1 + C_2 c + C_I ln(I / I_REF))`` fitted with the
+    bins' errors; ``C_I``, its error (scaled by ``sqrt(max(1, chi2 / dof))`` as the point
+    fit's) and ``delta_chi2_I``, the drop in chi^2 against the fit without it (bin errors
+    alone, as ``chi2``). ``C_I < 0``: ``w_l / (gamma_dot d_s)`` falls as ``I`` grows, that
+    is towards the free surface. NaN with fewer than four bins or a non-positive ``I``.
+    """
+    c = g["c_l"].to_numpy(dtype=float)
+    inertial = g["inertial_number"].to_numpy(dtype=float)
+    if c.size < 4 or not np.all(inertial > 0):
+        return {"C_I": math.nan, "C_I_se": math.nan, "delta_chi2_I": math.nan}
+    y, se = g["y_fit"].to_numpy(dtype=float), g["y_se"].to_numpy(dtype=float)
+    X2 = np.stack([1.0 - c, (1.0 - c) * c], axis=1)
+    X3 = np.column_stack([X2, (1.0 - c) * np.log(inertial / I_REF)])
+    _, _, chi2_2 = _wls(X2, y, se)
+    b3, cov3, chi2_3 = _wls(X3, y, se)
+    scale = math.sqrt(max(1.0, chi2_3 / (c.size - 3)))
+    return {"C_I": float(b3[2]), "C_I_se": float(scale * math.sqrt(cov3[2, 2])), "delta_chi2_I": float(chi2_2 - chi2_3)}
 
 
 def _shear_trend(f: PointFit, g: "pd.DataFrame") -> tuple[float, float]:
