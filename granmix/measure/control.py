@@ -13,8 +13,9 @@ still runs over a rough granular bed whose contacts keep their constants. ``fix 
 not used: LIGGGHTS' granular pair style gives a contact with a frozen particle the moving
 particle's mass as effective mass, so a large particle on frozen small ones met dashpots
 about the mass ratio too strong, and one caged by many of them was integrated unstably
-(it threw the particles around it out of the box at ``R_d = 2.5``, docs/cost.md). The analysis puts the retired particles back, at rest, into every dump from their
-retirement on (:mod:`granmix.measure.retired`), so a retiring run is measured like any other.
+(it threw the particles around it out of the box at ``R_d = 2.5``, docs/cost.md). The
+analysis puts the retired particles back, at rest, into every dump from their retirement
+on (:mod:`granmix.measure.retired`), so a retiring run is measured like any other.
 
 In a bin without a flowing layer in the newest dump (a heap's flow is intermittent) the
 bottom is the free surface less the median depth of the bins that had one
@@ -40,8 +41,8 @@ from granmix.measure.retired import read_retired, write_retired_table
 from granmix.measure.parallel import Communicator
 from granmix.measure.surface import bin_edges, bin_index
 from granmix.runs.rundir import load_run
+from granmix.runs.segments import CONTROL_DIR, Controller, Decision, saved_decision
 from granmix.scenes.heap import INTEGRATED_GROUP
-from granmix.runs.segments import CONTROL_DIR, Controller, Decision, saved_decision, saved_decisions
 
 #: Streamwise bins of the flowing layer's bottom the retirement uses (as the analysis).
 BINS = 20

@@ -192,7 +192,7 @@ def fit_table(table: "pd.DataFrame", *, c_l_errors: bool = True) -> "pd.DataFram
         f = fit_point(g["c_l"].to_numpy(), g["y_fit"].to_numpy(), g["y_se"].to_numpy(),
                       g["c_l_se"].to_numpy() if c_l_errors else None)
         trend, trend_se = _shear_trend(f, g)
-        inertial = _inertial_term(f, g) if "inertial_number" in g else {}
+        inertial = _inertial_term(g) if "inertial_number" in g else {}
         out.append({
             "role": role, "R_d": R_d, "R_rho": R_rho, "n": f.n,
             "C_1": f.C_1, "C_1_se": f.C_1_se, "C_2": f.C_2, "C_2_se": f.C_2_se,
@@ -208,7 +208,7 @@ def fit_table(table: "pd.DataFrame", *, c_l_errors: bool = True) -> "pd.DataFram
 I_REF = 0.1
 
 
-def _inertial_term(f: PointFit, g: "pd.DataFrame") -> dict[str, float]:
+def _inertial_term(g: "pd.DataFrame") -> dict[str, float]:
     """The form test of an inertial-number term, for tables that carry ``inertial_number``
     (the heap's layer): ``y = (1 - c)(C_1 + C_2 c + C_I ln(I / I_REF))`` fitted with the
     bins' errors; ``C_I``, its error (scaled by ``sqrt(max(1, chi2 / dof))`` as the point
