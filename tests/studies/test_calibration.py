@@ -311,6 +311,8 @@ def test_the_inertial_term_is_found_where_the_layer_has_it_and_only_there() -> N
     t = _table_from_model(rng)
     t = t[t["role"] == "fit"].copy()
     assert "C_I" not in fit_table(select_bins(t, min_shear_rate=0.0)).columns
+    t["inertial_number"] = 0.2  # one I everywhere: nothing to test, no fit
+    assert fit_table(select_bins(t, min_shear_rate=0.0))["C_I"].isna().all()
     t["inertial_number"] = np.exp(rng.uniform(np.log(0.02), np.log(0.5), len(t)))
     flat = fit_table(select_bins(t, min_shear_rate=0.0))
     assert np.all(np.abs(flat["C_I"] / flat["C_I_se"]) < 3.5)

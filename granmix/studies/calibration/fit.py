@@ -214,15 +214,19 @@ def _inertial_term(g: "pd.DataFrame") -> dict[str, float]:
     bins' errors; ``C_I``, its error (scaled by ``sqrt(max(1, chi2 / dof))`` as the point
     fit's) and ``delta_chi2_I``, the drop in chi^2 against the fit without it (bin errors
     alone, as ``chi2``). ``C_I < 0``: ``w_l / (gamma_dot d_s)`` falls as ``I`` grows, that
-    is towards the free surface. NaN with fewer than four bins or a non-positive ``I``.
+    is towards the free surface. NaN with fewer than four bins, a non-positive ``I``, or an
+    ``I`` that the two other terms already span (constant, say).
     """
+    nan = {"C_I": math.nan, "C_I_se": math.nan, "delta_chi2_I": math.nan}
     c = g["c_l"].to_numpy(dtype=float)
     inertial = g["inertial_number"].to_numpy(dtype=float)
     if c.size < 4 or not np.all(inertial > 0):
-        return {"C_I": math.nan, "C_I_se": math.nan, "delta_chi2_I": math.nan}
+        return nan
     y, se = g["y_fit"].to_numpy(dtype=float), g["y_se"].to_numpy(dtype=float)
     X2 = np.stack([1.0 - c, (1.0 - c) * c], axis=1)
     X3 = np.column_stack([X2, (1.0 - c) * np.log(inertial / I_REF)])
+    if np.linalg.matrix_rank(X3 / se[:, None]) < 3:  # I constant, or in step with c_l
+        return nan
     _, _, chi2_2 = _wls(X2, y, se)
     b3, cov3, chi2_3 = _wls(X3, y, se)
     scale = math.sqrt(max(1.0, chi2_3 / (c.size - 3)))
