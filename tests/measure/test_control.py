@@ -189,6 +189,36 @@ def test_a_scene_with_both_controls_gets_both(tmp_path: Path) -> None:
     assert isinstance(ctl, Controllers) and ctl.next_end(0, 48000) == 8000 and ctl.next_end(8000, 48000) == 16000
 
 
+@pytest.mark.liggghts
+def test_the_held_skin_stays_put_through_segments_that_only_check_the_stop(tmp_path: Path) -> None:
+    """Segments end at the stop checks (every 0.2 s) and retire every 0.4 s: a segment that
+    starts without a retirement gets no command, and its held particles still never move
+    (the integrated group comes back with the restart file)."""
+    stop = {"check_interval": 0.2, "z": 10, "se_floor": 0.1, "confirm": 3}  # never decides
+    out = render("tiny", tmp_path / "run", {"run": {"duration": 1.2, "stop_when": stop,
+                                                    "retire": {"interval": 0.4, "depth": 3, "skin": 1}}})
+    run(out, progress=False, controller=controller_for(out))
+    record = read_run_record(out)
+    steps = [c["step"] for c in record["control"]]
+    held_at = {c["step"]: c for c in record["control"] if c.get("held", 0) > 0}
+    assert len(steps) >= 5 and len(held_at) >= 2 and set(steps) - set(held_at)  # stop-check-only segments ran
+    frames = {f.timestep: f for f in read_frames(dump_files(out))}
+    last = frames[max(frames)]
+    where = {int(i): (x, z) for i, x, z in zip(last["id"], last["x"], last["z"])}
+    checked = 0
+    for step in held_at:
+        held = np.concatenate([np.arange(int(a), int(b) + 1) if ":" in tok else [int(tok)]
+                               for line in (out / "control" / f"commands.{step}.liggghts").read_text().splitlines()
+                               if line.startswith("group           held id")
+                               for tok in line.split()[3:] for a, b in [(tok.split(":") + [tok])[:2]]])
+        then = {int(i): (x, z) for i, x, z in zip(frames[step]["id"], frames[step]["x"], frames[step]["z"])}
+        for i in held:
+            if i in where:  # not retired since
+                assert where[i] == pytest.approx(then[i], abs=1e-12)
+                checked += 1
+    assert checked > 50
+
+
 def test_a_run_in_segments_resumes_only_from_segment_restarts(tmp_path: Path) -> None:
     from granmix.runs.runner import newest_complete_restart
 
