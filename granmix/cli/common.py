@@ -190,7 +190,7 @@ SELECTION_OPTIONS: tuple[tuple[str, str, str], ...] = (
 )
 
 
-def heap_selection(args: argparse.Namespace, prefix: str = "") -> dict[str, float]:
+def heap_selection(args: argparse.Namespace, prefix: str = "") -> dict[str, Any]:
     """The selection options given (``prefix`` before each option's name), checked against the schema's bounds.
 
     Raises
@@ -202,7 +202,9 @@ def heap_selection(args: argparse.Namespace, prefix: str = "") -> dict[str, floa
     from granmix.core.schema import load_schema
 
     fields = load_schema("calibration")["properties"]["analysis"]["properties"]
-    analysis: dict[str, float] = {}
+    analysis: dict[str, Any] = {}
+    if getattr(args, prefix.replace("-", "_") + "flux_weights", False):
+        analysis["flux_weights"] = True
     for key, option, what in SELECTION_OPTIONS:
         value = getattr(args, prefix.replace("-", "_") + key, None)
         if value is None:
@@ -217,7 +219,8 @@ def heap_selection(args: argparse.Namespace, prefix: str = "") -> dict[str, floa
 
 
 def add_layer_cut_options(p: argparse.ArgumentParser, prefix: str = "", *, x_min_default: str) -> None:
-    """``--{prefix}min-shear-rate`` and ``--{prefix}x-min``: which heap-layer bins a fit takes.
+    """``--{prefix}min-shear-rate``, ``--{prefix}flux-weights`` and ``--{prefix}x-min``: which
+    heap-layer bins a fit takes and how it weights them.
 
     Read back by :func:`heap_selection` (the shear-rate floor) and as ``args.<prefix>x_min``
     (m; ``None`` for the default, which ``x_min_default`` describes).
@@ -225,6 +228,9 @@ def add_layer_cut_options(p: argparse.ArgumentParser, prefix: str = "", *, x_min
     p.add_argument(f"--{prefix}min-shear-rate", type=float, default=None, metavar="F",
                    help="fit only the bins sheared at least this fraction of their run's largest shear rate (default: "
                         "the calibration schema's 0.1; higher keeps the fast top of the layer, where the flux is)")
+    p.add_argument(f"--{prefix}flux-weights", action="store_true",
+                   help="weight each bin by its share of the along-surface flux as well as by its error (default: "
+                        "by its error alone)")
     p.add_argument(f"--{prefix}x-min", type=float, default=None, metavar="M",
                    help=f"fit only the along-surface bins that start at least M metres from the feed wall (default: "
                         f"{x_min_default}, where the feed lands; 0 keeps every bin)")

@@ -223,8 +223,10 @@ def select_bins(
     min_solid_fraction: float = 0.45,
     min_shear_rate: float = 0.1,
     diffusion_correction: bool = True,
+    flux_weights: bool = False,
 ) -> "pd.DataFrame":
-    """Rows of a measurement table used in the fit, with the fitted quantity ``y_fit``.
+    """Rows of a measurement table used in the fit, with the fitted quantity ``y_fit``
+    and the error its fit weights it by, ``y_fit_se``.
 
     A bin is used when it is dense (solid fraction at least ``min_solid_fraction``,
     which drops the dilute surface), sheared (shear rate at least ``min_shear_rate``
@@ -241,11 +243,22 @@ def select_bins(
         Smallest shear rate of a used bin, as a fraction of its run's largest dense-bin one.
     diffusion_correction : bool
         Fit ``y + y_diffusion`` instead of ``y``.
+    flux_weights : bool
+        Weight each bin by its share of the along-surface flux as well as by its error:
+        ``y_fit_se = y_se sqrt(<f> / f)`` with ``f = solid_fraction * u_m_s`` and ``<f>``
+        its mean over the run's used bins, so the fit follows the bins that carry the
+        material the deposit is laid from (bins that do not move forward are dropped).
+        Heap tables only (they carry ``u_m_s``); ``y_se`` keeps the measured error.
 
     Returns
     -------
     pandas.DataFrame
-        The used rows with an added ``y_fit`` column.
+        The used rows with added ``y_fit`` and ``y_fit_se`` columns.
+
+    Raises
+    ------
+    AnalysisError
+        When ``flux_weights`` is asked of a table without the along-surface speed ``u_m_s``.
     """
     t = table.copy()
     dense = t["solid_fraction"] >= min_solid_fraction
@@ -256,6 +269,15 @@ def select_bins(
         & (t["n_blocks"] >= 3)
         & np.isfinite(t["y"]) & np.isfinite(t["y_se"]) & (t["y_se"] > 0)
     )
+    if flux_weights:
+        if "u_m_s" not in t:
+            raise AnalysisError("flux weights need the along-surface speed u_m_s of a heap layer table "
+                                "(granmix calibrate measure-heap); this table has none")
+        ok &= np.isfinite(t["u_m_s"]) & (t["u_m_s"] > 0)
     t = t[ok].copy()
     t["y_fit"] = t["y"] + (t["y_diffusion"].fillna(0.0) if diffusion_correction else 0.0)
+    t["y_fit_se"] = t["y_se"]
+    if flux_weights:
+        flux = t["solid_fraction"] * t["u_m_s"]
+        t["y_fit_se"] = t["y_se"] * np.sqrt(flux.groupby(t["case"]).transform("mean") / flux)
     return t

@@ -241,3 +241,39 @@ def test_fit_heap_keeps_only_the_faster_sheared_bins_when_asked_and_says_so(grid
     err = capsys.readouterr().err
     assert "--min-shear-rate 1.5: a fraction of the run's largest shear rate, allowed 0 to 1" in err
     assert not (tmp_path / "x.yaml").exists()
+
+
+def test_fit_heap_weights_by_the_flux_when_asked_and_says_so(grid, tmp_path: Path, monkeypatch) -> None:
+    """Half of each run's bins barely move forward (a tenth of the others' speed) and lie
+    0.1 above the truth: weighted by their errors alone the fit goes halfway towards them,
+    weighted by the flux as well it stays within 0.015 of the truth at c_l = 0.1."""
+    from granmix.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    bins = synthetic_bins(grid, np.random.default_rng(12))
+    slow = bins.index[::2]
+    bins.loc[slow, "u_m_s"] = 0.02
+    bins.loc[slow, "y"] += 0.1
+    write_table(bins, tmp_path / "bins.csv")
+    miss = {}
+    for flag in (False, True):
+        out = tmp_path / f"set-{flag}.yaml"
+        extra = ["--flux-weights"] if flag else []
+        assert main(["calibrate", "fit-heap", str(GRID), "bins.csv", "-o", str(out), "--report", f"r-{flag}", *extra]) == 0
+        fits = pd.read_csv(tmp_path / f"r-{flag}" / "fits.csv")
+        fits = fits[fits["role"] == "fit"]
+        miss[flag] = np.array([0.9 * (r.C_1 + 0.1 * r.C_2) - 0.9 * (truth(r.R_d, r.R_rho)[0] + 0.1 * truth(r.R_d, r.R_rho)[1])
+                               for r in fits.itertuples()])
+        prov = yaml.safe_load(out.read_text())["provenance"]
+        assert ("share of the along flux" in prov["method"]) == flag and ("--flux-weights" in prov["notes"]) == flag
+    assert np.all(miss[False] > 0.03) and np.all(np.abs(miss[True]) < 0.015)
+
+
+def test_flux_weights_are_refused_for_a_table_without_the_along_speed() -> None:
+    from granmix.core.errors import AnalysisError
+    from granmix.measure.layer import select_bins
+
+    chute_like = synthetic_bins(load_grid(GRID), np.random.default_rng(1)).drop(columns=["u_m_s"])
+    assert len(select_bins(chute_like)) == len(chute_like)
+    with pytest.raises(AnalysisError, match="flux weights need the along-surface speed u_m_s"):
+        select_bins(chute_like, flux_weights=True)

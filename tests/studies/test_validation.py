@@ -240,6 +240,12 @@ def test_a_cases_own_layer_fit_predicts_it_and_no_segregation_leaves_the_deposit
     assert main(["validate", *map(str, runs), "--coefficients", "granmix-chute-v2", "--own-fit",
                  str(tmp_path / "bins.csv"), "--own-fit-x-min", "0", "-o", str(tmp_path / "val3")]) == 0
     assert f"(--own-fit-x-min): case {ids[2]}: 2 bin(s) pass the selection" in capsys.readouterr().err
+    # weighted by the flux too, noise-free bins still give their exact coefficients
+    assert main(["validate", *map(str, runs), "--coefficients", "granmix-chute-v2", "--own-fit",
+                 str(tmp_path / "bins.csv"), "--own-fit-flux-weights", "-o", str(tmp_path / "val5")]) == 0
+    flux = pd.read_csv(tmp_path / "val5" / "cases.csv", dtype={"case": str})
+    flux = flux[flux["coefficients"] == OWN_FIT].set_index("case")
+    assert flux.loc[ids[0], "xbar_l_model"] == pytest.approx(own.loc[ids[0], "xbar_l_model"], abs=1e-6)
     # a selection outside the schema's range is refused before anything is predicted
     assert main(["validate", *map(str, runs), "--own-fit", str(tmp_path / "bins.csv"), "--own-fit-min-shear-rate", "2",
                  "-o", str(tmp_path / "val4")]) == 2

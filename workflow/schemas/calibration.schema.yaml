@@ -136,6 +136,14 @@ properties:
           so that w_l is the segregation velocity of the advection-diffusion model that
           granmix.model.continuum solves with the same D. The report gives the fit without it too.
         default: true
+      flux_weights:
+        type: boolean
+        description: >
+          Weight each bin by its share of the along-surface flux (solid fraction times
+          speed, over the run's mean) as well as by its error, so the fit follows the bins
+          that carry what the deposit is laid from (granmix.measure.layer.select_bins).
+          Heap layer tables only: a chute table has no along-surface speed and is refused.
+        default: false
   surface:
     type: object
     additionalProperties: false

@@ -41,7 +41,7 @@ def analyse_table(cfg: Mapping[str, Any], table: "pd.DataFrame") -> dict[str, An
     """
     an, su = cfg["analysis"], cfg["surface"]
     sel = select_bins(table, min_solid_fraction=an["min_solid_fraction"], min_shear_rate=an["min_shear_rate"],
-                      diffusion_correction=an["diffusion_correction"])
+                      diffusion_correction=an["diffusion_correction"], flux_weights=an.get("flux_weights", False))
     fits = fit_table(sel)
     s1, s2 = fit_surfaces(fits, degree_R_d=su["degree_R_d"], degree_R_rho=su["degree_R_rho"])
     return {
@@ -66,7 +66,8 @@ def sensitivity(table: "pd.DataFrame", analysis: Mapping[str, Any]) -> "pd.DataF
     parts = []
     for label, an in variants:
         sel = select_bins(table[table["role"] == "fit"], min_solid_fraction=an["min_solid_fraction"],
-                          min_shear_rate=an["min_shear_rate"], diffusion_correction=an["diffusion_correction"])
+                          min_shear_rate=an["min_shear_rate"], diffusion_correction=an["diffusion_correction"],
+                          flux_weights=an.get("flux_weights", False))
         f = fit_table(sel)
         f.insert(0, "selection", label)
         parts.append(f)

@@ -189,7 +189,7 @@ def fit_table(table: "pd.DataFrame", *, c_l_errors: bool = True) -> "pd.DataFram
     for (role, R_d, R_rho), g in table.groupby(["role", "R_d", "R_rho"], sort=True):
         if len(g) < 3:
             continue
-        f = fit_point(g["c_l"].to_numpy(), g["y_fit"].to_numpy(), g["y_se"].to_numpy(),
+        f = fit_point(g["c_l"].to_numpy(), g["y_fit"].to_numpy(), _fit_se(g),
                       g["c_l_se"].to_numpy() if c_l_errors else None)
         trend, trend_se = _shear_trend(f, g)
         inertial = _inertial_term(g) if "inertial_number" in g else {}
@@ -202,6 +202,13 @@ def fit_table(table: "pd.DataFrame", *, c_l_errors: bool = True) -> "pd.DataFram
             "shear_trend": trend, "shear_trend_se": trend_se, **inertial,
         })
     return pd.DataFrame(out)
+
+
+def _fit_se(g: "pd.DataFrame") -> np.ndarray:
+    """The errors a fit weights the bins by: ``y_fit_se`` of
+    :func:`granmix.measure.layer.select_bins` (the measured ``y_se`` unless flux weights
+    were asked), ``y_se`` for a table selected otherwise."""
+    return g["y_fit_se" if "y_fit_se" in g else "y_se"].to_numpy(dtype=float)
 
 
 #: Reference inertial number of the form test's ``ln(I / I_REF)`` term (dimensionless).
@@ -222,7 +229,7 @@ def _inertial_term(g: "pd.DataFrame") -> dict[str, float]:
     inertial = g["inertial_number"].to_numpy(dtype=float)
     if c.size < 4 or not np.all(inertial > 0):
         return nan
-    y, se = g["y_fit"].to_numpy(dtype=float), g["y_se"].to_numpy(dtype=float)
+    y, se = g["y_fit"].to_numpy(dtype=float), _fit_se(g)
     X2 = np.stack([1.0 - c, (1.0 - c) * c], axis=1)
     X3 = np.column_stack([X2, (1.0 - c) * np.log(inertial / I_REF)])
     if np.linalg.matrix_rank(X3 / se[:, None]) < 3:  # I constant, or in step with c_l
@@ -243,11 +250,11 @@ def _shear_trend(f: PointFit, g: "pd.DataFrame") -> tuple[float, float]:
     y_hat, _ = f.predict(g["c_l"].to_numpy())
     r = g["y_fit"].to_numpy() - y_hat
     x = np.log(g["shear_rate"].to_numpy())
-    x = x - np.average(x, weights=1 / g["y_se"].to_numpy() ** 2)
+    x = x - np.average(x, weights=1 / _fit_se(g) ** 2)
     if len(r) < 3 or not np.ptp(x) > 1e-9:
         return math.nan, math.nan
     X = np.stack([np.ones_like(x), x], axis=1)
-    beta, cov, chi2 = _wls(X, r, g["y_se"].to_numpy())
+    beta, cov, chi2 = _wls(X, r, _fit_se(g))
     dof = len(r) - 2
     scale = math.sqrt(max(1.0, chi2 / dof)) if dof > 0 else 1.0
     return float(beta[1]), float(scale * math.sqrt(cov[1, 1]))
@@ -343,7 +350,7 @@ def surface_checks(fits: "pd.DataFrame", table: "pd.DataFrame", s1: Surface, s2:
         c = g["c_l"].to_numpy()
         pred = (1 - c) * (c1 + c2 * c)
         perr = np.sqrt(((1 - c) * e1) ** 2 + ((1 - c) * c * e2) ** 2)
-        chi = np.sum((g["y_fit"].to_numpy() - pred) ** 2 / (g["y_se"].to_numpy() ** 2 + perr**2)) if len(g) else math.nan
+        chi = np.sum((g["y_fit"].to_numpy() - pred) ** 2 / (_fit_se(g) ** 2 + perr**2)) if len(g) else math.nan
         rows.append({
             "role": r["role"], "R_d": r["R_d"], "R_rho": r["R_rho"],
             "C_1": r["C_1"], "C_1_se": r["C_1_se"], "C_1_surface": c1, "C_1_surface_se": e1,

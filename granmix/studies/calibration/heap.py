@@ -193,8 +193,9 @@ def own_fit_sets(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = 
 
     an = {**schema_defaults(load_schema("calibration"))["analysis"], **(analysis or {})}
     x_min = feed_length_default() if x_min_m is None else float(x_min_m)
-    sel = select_bins(downstream_of(table, x_min, source=source), min_solid_fraction=an["min_solid_fraction"], min_shear_rate=an["min_shear_rate"],
-                      diffusion_correction=an["diffusion_correction"])
+    sel = select_bins(downstream_of(table, x_min, source=source), min_solid_fraction=an["min_solid_fraction"],
+                      min_shear_rate=an["min_shear_rate"], diffusion_correction=an["diffusion_correction"],
+                      flux_weights=an["flux_weights"])
     out: dict[str, Any] = {}
     for case in dict.fromkeys(table["case"].astype(str)):
         g = sel[sel["case"].astype(str) == case]
@@ -202,11 +203,12 @@ def own_fit_sets(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = 
             print(f"{source}: case {case}: {len(g)} bin(s) pass the selection, a fit needs 3; no own fit",
                   file=sys.stderr)
             continue
-        f = fit_point(g["c_l"].to_numpy(), g["y_fit"].to_numpy(), g["y_se"].to_numpy(), g["c_l_se"].to_numpy())
+        f = fit_point(g["c_l"].to_numpy(), g["y_fit"].to_numpy(), g["y_fit_se"].to_numpy(), g["c_l_se"].to_numpy())
         R_d, R_rho = float(g["R_d"].iloc[0]), float(g["R_rho"].iloc[0])
         prov = {"source": f"{source}, case {case}",
                 "method": f"one point fit of the case's own heap bins ({f.n} bins, chi2/dof {f.chi2_dof:.2f}"
-                          + (f", along-surface bins from {x_min:g} m" if x_min > 0 else "") + ")",
+                          + (f", along-surface bins from {x_min:g} m" if x_min > 0 else "")
+                          + (", weighted by flux as well as error" if an["flux_weights"] else "") + ")",
                 "date": dt.date.today().isoformat(), "engine": "the run's", "scene": f"the heap run of case {case}"}
         validity = Validity((R_d, R_d), (R_rho, R_rho), (float(f.c_range[0]), float(f.c_range[1])))
         out[case] = CoefficientSet.polynomial([[f.C_1]], [[f.C_2]], prov, validity, name=OWN_FIT,
@@ -226,6 +228,8 @@ def _fit_options(an: Mapping[str, Any], degree_R_d: int, degree_R_rho: int, x_mi
         opts += f" --min-shear-rate {an['min_shear_rate']:g}"
     if not math.isclose(an.get("x_min_m", 0.0), x_min_default, abs_tol=1e-12):
         opts += f" --x-min {an.get('x_min_m', 0.0):g}"
+    if an.get("flux_weights", False):
+        opts += " --flux-weights"
     if degree_R_d != 1:
         opts += f" --degree-R-d {degree_R_d}"
     if degree_R_rho != 1:
@@ -276,8 +280,10 @@ def build_heap_set(grid: "Grid", result: Mapping[str, Any], *, name: str, bins_n
             f"{an['min_shear_rate']:g} of the run's largest"
             + (f", in along-surface bins starting {an['x_min_m']:g} m or more from the feed wall (the feed region "
                "left out)" if an.get("x_min_m", 0.0) > 0 else ", in every along-surface bin")
-            + ", fitted to (1 - c_l)(C_1 + C_2 c_l) by weighted linear "
-            "least squares, errors scaled by sqrt(chi2/dof) where above 1"
+            + ", fitted to (1 - c_l)(C_1 + C_2 c_l) by weighted linear least squares"
+            + (" (weights: the bin's error and its share of the along flux, solid fraction times speed)"
+               if an.get("flux_weights", False) else "")
+            + ", errors scaled by sqrt(chi2/dof) where above 1"
             + (", diffusion part added back" if an["diffusion_correction"] else "")
             + f". Surfaces: weighted polynomials of degree {s1_deg} in ln R_d and {s2_deg} in ln R_rho."
         ),
