@@ -16,12 +16,15 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from granmix.cli.common import add_coefficients_option, load_coefficients_option, require, use_agg
 from granmix.core.errors import ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 __all__ = ["register"]
 
@@ -60,7 +63,11 @@ def register(subparsers: Any) -> None:
     f.add_argument("run_dirs", nargs="*", metavar="RUN_DIR",
                    help="analysed run directories of one feed, written by `granmix case` (with case.json)")
     f.add_argument("--points", metavar="CSV",
-                   help="CSV of measured points (columns R_rho, R_d, offset[, class]) instead of run directories")
+                   help="CSV of measured points (columns R_rho, R_d, offset[, class]) instead of run directories; "
+                        "one with c_l and width_m columns (points.csv of `granmix validate`) is cut to --c-l and "
+                        "--width")
+    f.add_argument("--width", type=float, metavar="W",
+                   help="heap width of the --points to draw, m (needed where the CSV holds several)")
     add_coefficients_option(f, figure=True)
     _plane_options(f)
     f.add_argument("--c-l", type=float, help="feed concentration of a predicted map or of --points (default: the scene's)")
@@ -181,12 +188,33 @@ def _points_map(args: argparse.Namespace) -> int:
     missing = {"R_rho", "R_d", "offset"} - set(table.columns)
     if missing:
         raise ConfigError(f"{args.points}: missing column(s) {sorted(missing)}; need R_rho, R_d, offset[, class]")
+    table = _cut_points(table, args.points, {"c_l": ("--c-l", args.c_l), "width_m": ("--width", args.width)})
     c_feed = args.c_l
     default_title = f"measured offset, $c_l = {c_feed:g}$" if c_feed is not None else "measured offset"
     ax = plots.offset_map(table["R_rho"].to_numpy(), table["R_d"].to_numpy(), table["offset"].to_numpy(),
                           classes=table["class"].to_numpy() if "class" in table.columns else None,
                           coefficients=cs, c_feed=c_feed, title=args.title or default_title)
     return _save(ax, args.output)
+
+
+def _cut_points(table: "pd.DataFrame", source: str, cuts: dict[str, tuple[str, float | None]]) -> "pd.DataFrame":
+    """The points of one feed and one width: each column of ``cuts`` the CSV has is cut to
+    its option's value, which must be given where the CSV holds several values and must
+    be one of them."""
+    for column, (option, value) in cuts.items():
+        if column not in table.columns:
+            continue
+        held = sorted(set(float(v) for v in table[column]))
+        if value is None:
+            if len(held) > 1:
+                raise ConfigError(f"{source}: the points have several {column} {held}; an offset map shows one: "
+                                  f"give {option}")
+            continue
+        keep = np.isclose(table[column].to_numpy(float), value)
+        if not keep.any():
+            raise ConfigError(f"{source}: no point has {column} = {value:g}; the CSV holds {held}")
+        table = table[keep]
+    return table
 
 
 def _predicted_map(args: argparse.Namespace) -> int:

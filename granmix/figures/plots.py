@@ -395,8 +395,9 @@ def _hatch_extrapolated(ax: Axes, coefficients: CoefficientSet, c_feed: float | 
 
 def _draw_points(ax: Axes, x: np.ndarray, y: np.ndarray, z: np.ndarray, kinds: np.ndarray, colours: _Colours,
                  handles: list[Any]) -> tuple[Any, tuple[float, float], tuple[float, float]]:
-    """Scattered points (finite offsets only): interpolated contours when there are at
-    least three, symbols by class kind; the mappable and the plane drawn."""
+    """Scattered points (finite offsets only): interpolated contours when at least three
+    of them span a plane (not one row of a single size ratio, not one line), symbols by
+    class kind; the mappable and the plane drawn."""
     import matplotlib.tri as mtri
     from matplotlib.lines import Line2D
 
@@ -407,7 +408,7 @@ def _draw_points(ax: Axes, x: np.ndarray, y: np.ndarray, z: np.ndarray, kinds: n
     x_rng = (float(np.exp(lx.min() - pad_x)), float(np.exp(lx.max() + pad_x)))
     y_rng = (float(y.min() - pad_y), float(y.max() + pad_y))
     mappable: Any = None
-    if x.size >= 3:
+    if x.size >= 3 and np.linalg.matrix_rank(np.column_stack([np.log(x), y, np.ones_like(y)]), tol=1e-9) == 3:
         base = mtri.Triangulation(np.log(x), y)
         tri = mtri.Triangulation(x, y, triangles=base.triangles)
         mappable = ax.tricontourf(tri, z, levels=colours.levels, cmap=colours.cmap, norm=colours.norm, extend="both")

@@ -28,8 +28,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from granmix.model.coefficients import CoefficientSet
     from granmix.model.profiles import SpeedProfile
 
-__all__ = ["CROSSING_COLUMNS", "FIT_CROSSING_COLUMNS", "combine_repeats", "zero_of", "dem_crossings", "fit_crossings",
-           "model_crossing", "crossings_table"]
+__all__ = ["CROSSING_COLUMNS", "FIT_CROSSING_COLUMNS", "POINT_COLUMNS", "combine_repeats", "zero_of", "dem_points",
+           "dem_crossings", "fit_crossings", "model_crossing", "crossings_table"]
 
 #: Columns of ``crossings.csv``.
 CROSSING_COLUMNS: tuple[str, ...] = ("R_d", "c_l", "width_m", "R_rho_dem", "R_rho_dem_lo", "R_rho_dem_hi",
@@ -72,6 +72,35 @@ def _located(r: np.ndarray, v: np.ndarray, se: np.ndarray) -> tuple[float, float
     else:
         note = "crossing found; a side of its 2-se interval is open"
     return mid, lo, hi, note
+
+
+#: Columns of :func:`dem_points` (``points.csv`` of ``granmix validate``).
+POINT_COLUMNS: tuple[str, ...] = ("R_d", "R_rho", "c_l", "width_m", "runs", "offset", "offset_se", "class")
+
+
+def dem_points(cases: "pd.DataFrame") -> "pd.DataFrame":
+    """The DEM's offset map points: one per ``(R_d, R_rho, c_l, width_m)``, its runs combined
+    as the crossings combine them (:func:`combine_repeats`), with the class their combined
+    offset and error allow (:func:`granmix.core.classify.classify_offset`).
+
+    ``cases`` has one row per DEM case with ``R_d, R_rho, c_l, width_m, xbar_l_dem,
+    xbar_l_dem_se`` (extra rows of the same case, one per model, are ignored by case id).
+    The result feeds ``granmix figure offset-map --points`` (dimensionless offsets).
+    """
+    import pandas as pd
+
+    from granmix.core.classify import classify_offset
+
+    dem = cases.drop_duplicates("case") if "case" in cases.columns else cases
+    rows = []
+    for (R_d, c_l, width), g in dem.groupby(["R_d", "c_l", "width_m"], sort=True):
+        r, o, se = combine_repeats(g["R_rho"], g["xbar_l_dem"] - 0.5, g["xbar_l_dem_se"])
+        runs = g.groupby("R_rho").size()
+        for k, (R_rho, off, err) in enumerate(zip(r, o, se)):
+            rows.append({"R_d": float(R_d), "R_rho": float(R_rho), "c_l": float(c_l), "width_m": float(width),
+                         "runs": int(runs[R_rho]), "offset": float(off), "offset_se": float(err),
+                         "class": classify_offset(float(off), float(err))})
+    return pd.DataFrame(rows, columns=list(POINT_COLUMNS))
 
 
 def dem_crossings(cases: "pd.DataFrame", *, min_width_m: float = 0.0) -> "pd.DataFrame":

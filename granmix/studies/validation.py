@@ -292,11 +292,11 @@ def write_validation(table: "pd.DataFrame", out_dir: str | Path,
     from granmix.figures.validation import validation_scatter
 
     from granmix.model.coefficients import load_coefficients, shipped_or_path
-    from granmix.studies.crossings import crossings_table
+    from granmix.studies.crossings import crossings_table, dem_points
 
     out = make_dirs(Path(out_dir))
     paths = {"cases": out / "cases.csv", "rms": out / "rms.csv", "figure": out / "validation.png",
-             "crossings": out / "crossings.csv"}
+             "crossings": out / "crossings.csv", "points": out / "points.csv"}
     write_text_atomic(paths["cases"], table.to_csv(index=False, float_format="%.6g"))
     rms = pd.concat([rms_by_set(table), rms_by_set(table, min_width_m=0.4)], ignore_index=True)
     write_text_atomic(paths["rms"], rms.to_csv(index=False, float_format="%.6g"))
@@ -307,4 +307,5 @@ def write_validation(table: "pd.DataFrame", out_dir: str | Path,
     used = {n: given[n] if n in given else load_coefficients(shipped_or_path(n))
             for n in sorted(set(table["coefficients"]) - {OWN_FIT})}
     write_text_atomic(paths["crossings"], crossings_table(table, used).to_csv(index=False, float_format="%.4g"))
+    write_text_atomic(paths["points"], dem_points(table).to_csv(index=False, float_format="%.6g"))
     return paths

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from granmix.core.errors import AnalysisError
-from granmix.studies.crossings import combine_repeats, dem_crossings, model_crossing, zero_of
+from granmix.studies.crossings import combine_repeats, dem_crossings, dem_points, model_crossing, zero_of
 
 
 def row(R_rho: list[float], offset, se: float = 0.01, R_d: float = 1.5, width: float = 0.4) -> pd.DataFrame:
@@ -38,6 +38,28 @@ def test_repeats_are_combined_and_rows_without_a_crossing_say_why() -> None:
     open_side = dem_crossings(row([1.0, 2.0, 3.0], [0.3, 0.01, -0.01], se=0.05))
     assert open_side["note"].iloc[0] == "crossing found; a side of its 2-se interval is open"
     assert np.isnan(zero_of(np.array([1.0, 2.0]), np.array([0.1, 0.2])))
+
+
+def test_the_map_points_combine_repeats_and_claim_a_class_only_where_the_error_allows(tmp_path) -> None:
+    from granmix.cli import main
+
+    cases = pd.concat([row([1.0, 1.0, 2.0, 3.0], [0.30, 0.32, 0.01, -0.02], se=[0.01, 0.01, 0.002, 0.01]),
+                       row([2.0], [0.2], width=0.2)])
+    p = dem_points(pd.concat([cases, cases.assign(model="another")]))  # one row per model: counted once
+    wide = p[p["width_m"] == 0.4].set_index("R_rho")
+    assert list(wide["runs"]) == [2, 1, 1] and wide.loc[1.0, "offset"] == pytest.approx(0.31)
+    assert wide.loc[1.0, "offset_se"] == pytest.approx(0.01 / np.sqrt(2))
+    # 0.01 +- 2 x 0.002 lies inside the mixed band; -0.02 +- 2 x 0.01 reaches both sides of it
+    assert list(wide["class"]) == ["rising", "mixed", "undecided (leans sinking)"]
+    # the offset map draws one feed and one width of them (here one row: symbols, no contours)
+    p.to_csv(tmp_path / "points.csv", index=False)
+    assert main(["figure", "offset-map", "--points", str(tmp_path / "points.csv"), "--c-l", "0.1", "--width", "0.4",
+                 "--coefficients", "none", "-o", str(tmp_path / "m.png")]) == 0 and (tmp_path / "m.png").exists()
+    assert main(["figure", "offset-map", "--points", str(tmp_path / "points.csv"), "--c-l", "0.1",
+                 "-o", str(tmp_path / "n.png")]) == 2  # two widths and no --width
+    assert main(["figure", "offset-map", "--points", str(tmp_path / "points.csv"), "--c-l", "0.3", "--width", "0.4",
+                 "-o", str(tmp_path / "n.png")]) == 2
+    assert not (tmp_path / "n.png").exists()
 
 
 def test_the_models_crossing_is_the_closed_form_equilibrium_density_ratio() -> None:
