@@ -222,7 +222,7 @@ def add_layer_cut_options(p: argparse.ArgumentParser, prefix: str = "", *, x_min
     """``--{prefix}min-shear-rate``, ``--{prefix}flux-weights`` and ``--{prefix}x-min``: which
     heap-layer bins a fit takes and how it weights them.
 
-    Read back by :func:`heap_selection` (the shear-rate floor) and as ``args.<prefix>x_min``
+    Read back by :func:`heap_selection` (the shear-rate floor, the flux weights) and as ``args.<prefix>x_min``
     (m; ``None`` for the default, which ``x_min_default`` describes).
     """
     p.add_argument(f"--{prefix}min-shear-rate", type=float, default=None, metavar="F",

@@ -96,7 +96,7 @@ def dem_points(cases: "pd.DataFrame") -> "pd.DataFrame":
     for (R_d, c_l, width), g in dem.groupby(["R_d", "c_l", "width_m"], sort=True):
         r, o, se = combine_repeats(g["R_rho"], g["xbar_l_dem"] - 0.5, g["xbar_l_dem_se"])
         runs = g.groupby("R_rho").size()
-        for k, (R_rho, off, err) in enumerate(zip(r, o, se)):
+        for R_rho, off, err in zip(r, o, se):
             rows.append({"R_d": float(R_d), "R_rho": float(R_rho), "c_l": float(c_l), "width_m": float(width),
                          "runs": int(runs[R_rho]), "offset": float(off), "offset_se": float(err),
                          "class": classify_offset(float(off), float(err))})
@@ -121,11 +121,11 @@ def dem_crossings(cases: "pd.DataFrame", *, min_width_m: float = 0.0) -> "pd.Dat
     """
     import pandas as pd
 
-    dem = cases.drop_duplicates("case") if "case" in cases.columns else cases
-    dem = dem[dem["width_m"] >= min_width_m - 1e-12]
+    points = dem_points(cases)
+    points = points[points["width_m"] >= min_width_m - 1e-12]
     rows = []
-    for (R_d, c_l, width), g in dem.groupby(["R_d", "c_l", "width_m"], sort=True):
-        r, o, s = combine_repeats(g["R_rho"], g["xbar_l_dem"] - 0.5, g["xbar_l_dem_se"])
+    for (R_d, c_l, width), g in points.groupby(["R_d", "c_l", "width_m"], sort=True):
+        r, o, s = (g[k].to_numpy(float) for k in ("R_rho", "offset", "offset_se"))
         if len(r) < 2:
             continue
         mid, lo, hi, note = _located(r, o, s)
