@@ -22,14 +22,51 @@ def _validate(args: argparse.Namespace) -> int:
                           "and/or --accuracy STUDY_YAML ACCURACY_CSV")
     own = _own_fits(args.own_fit or [], args.own_fit_x_min, heap_selection(args, "own-fit-"))
     loaded = [load_coefficients(shipped_or_path(n)) for n in sets]
+    records = _record_targets(args.record or [], sets, loaded)
     table = validate_runs(args.run_dirs, loaded, args.previous, args.profile or ["linear"],
                           accuracy=[tuple(pair) for pair in args.accuracy or []], own_fits=own)
     paths = write_validation(table, args.output, {cs.name: cs for cs in loaded})
     for _, r in rms_by_set(table).iterrows():
         print(f"{r['model']}: RMS(model - DEM) xbar_l = {r['rms']:.4f} over {r['cases']} case(s), "
               f"mean difference {r['mean_difference']:+.4f}")
+    if records:
+        _record(records, paths, args.record_figure or [])
     print(paths["cases"])
     return 0
+
+
+def _record_targets(names: list[str], sets: list[str], loaded: list[Any]) -> list[tuple[Any, Any]]:
+    """(set, file) of each ``--record`` value, refused unless the set is one this run validates."""
+    from granmix.core.errors import ConfigError
+    from granmix.model.coefficients import shipped_or_path
+
+    out = []
+    for name in names:
+        path = shipped_or_path(name)
+        match = [cs for n, cs in zip(sets, loaded) if shipped_or_path(n).resolve() == path.resolve()]
+        if not match:
+            raise ConfigError(f"validate --record {name}: not among the sets this run validates; allowed: "
+                              f"{', '.join(sets)}")
+        out.append((match[0], path))
+    return out
+
+
+def _record(records: list[tuple[Any, Any]], paths: dict[str, Any], figures: list[str]) -> None:
+    """Write each recorded set's ``provenance.validation`` from this run's tables."""
+    import datetime as dt
+
+    import pandas as pd
+
+    from granmix.model.coefficients import save_coefficients
+    from granmix.studies.record import validation_record, with_validation
+
+    rms, crossings = pd.read_csv(paths["rms"]), pd.read_csv(paths["crossings"])  # this run's own tables
+    shown = {"scatter": paths["figure"], "cases": paths["cases"], "crossings": paths["crossings"],
+             **{f"figure {k + 1}": f for k, f in enumerate(figures)}}
+    for cs, path in records:
+        text = validation_record(cs.name, rms, crossings, shown, dt.date.today().isoformat())
+        save_coefficients(with_validation(cs, text), path)
+        print(f"{path}: provenance.validation recorded")
 
 
 def _own_fits(paths: list[str], x_min: float | None, analysis: dict[str, float]) -> dict[str, Any]:
@@ -79,5 +116,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--profile", action="append", choices=PROFILES,
                    help="speed profile across the layer the model assumes; repeatable (default linear; exponential "
                         "takes its e-folding length from each run's surface speed and threshold)")
+    p.add_argument("--record", action="append", metavar="NAME|FILE",
+                   help="write what this validation found for the set (RMS per profile, all and 40 cm cases; "
+                        "crossings at feed c_l 0.1; the figures) into its provenance.validation, rewriting its file "
+                        "(a shipped set's is granmix/data/coefficients/NAME.yaml); repeatable")
+    p.add_argument("--record-figure", action="append", metavar="PATH",
+                   help="a further figure of the validation the --record text lists (e.g. docs/validation/map40.png)")
     p.add_argument("-o", "--output", required=True, help="output directory, e.g. docs/validation")
     p.set_defaults(func=_validate)

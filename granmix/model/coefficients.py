@@ -125,7 +125,8 @@ class CoefficientSet:
     surface : dict
         The validated ``surface`` mapping of the file format.
     provenance : dict
-        ``source``, ``method``, ``date``, ``engine``, ``scene`` and optional ``notes``.
+        ``source``, ``method``, ``date``, ``engine``, ``scene`` and optional ``notes`` and
+        ``validation`` (what ``granmix validate --record`` found, :mod:`granmix.studies.record`).
     validity : Validity
         Calibrated range.
     name : str
@@ -438,6 +439,7 @@ class CoefficientSet:
             f"coefficient set {self.name!r} from {self.origin} ({self.kind} surface)\n"
             f"  source: {p['source']}\n  method: {p['method']}\n  date: {p['date']}\n"
             f"  engine: {p['engine']}\n  scene: {p['scene']}\n  validity: {self.validity.describe()}"
+            + (f"\n  validation: {p['validation']}" if p.get("validation") else "")
         )
 
 

@@ -45,6 +45,12 @@ properties:
       notes:
         description: Optional free text (residuals of the fit, caveats).
         type: string
+      validation:
+        description: >-
+          Optional: how the set predicts granmix's own heap DEM, as `granmix validate --record`
+          writes it (RMS of the model's xbar_l against the DEM's over the heap cases, the
+          crossing density ratios at feed c_l = 0.1, the figures).
+        type: string
   validity:
     description: Closed ranges over which the set was calibrated; evaluating outside them warns.
     type: object
