@@ -2,10 +2,11 @@
 
 A coefficient set is data with provenance (physics brief §3): it says where it came
 from, how it was made, with which engine and scene, and over which range of
-``R_d``, ``R_rho`` and ``c_l`` it is valid.  granmix ships two sets, calibrated from
-its own LIGGGHTS chute runs (``granmix/data/coefficients/``, docs/calibration.md):
-``granmix-chute-v2``, the default of every command (:data:`DEFAULT_COEFFICIENTS`), and
-the smaller first set ``granmix-chute-v1``.  Any other set, made by calibration or
+``R_d``, ``R_rho`` and ``c_l`` it is valid.  granmix ships sets calibrated from its
+own LIGGGHTS runs (``granmix/data/coefficients/``, docs/calibration.md):
+``granmix-chute-v3``, the default of every command (:data:`DEFAULT_COEFFICIENTS`: of the
+shipped sets it predicts granmix's heap DEM best, docs/validation.md), the chute sets
+``granmix-chute-v1`` and ``granmix-chute-v2`` before it, and any heap-calibrated set.  Any other set, made by calibration or
 supplied by the user, is read from a YAML file in the format documented in
 ``docs/coefficients.md`` and ``workflow/schemas/coefficients.schema.yaml``.
 
@@ -446,11 +447,11 @@ class CoefficientSet:
 #: Directory of the coefficient sets that ship with granmix.
 SHIPPED_DIR = Path(__file__).resolve().parent.parent / "data" / "coefficients"
 #: The shipped set a command uses when none is named.
-DEFAULT_COEFFICIENTS = "granmix-chute-v2"
+DEFAULT_COEFFICIENTS = "granmix-chute-v3"
 
 
 def shipped_or_path(value: str | Path) -> Path:
-    """A shipped set's file when ``value`` is a bare name of one (``granmix-chute-v2``), else ``value``."""
+    """A shipped set's file when ``value`` is a bare name of one (``granmix-chute-v3``), else ``value``."""
     text = str(value)
     shipped = SHIPPED_DIR / f"{text}.yaml"
     if "/" not in text and not Path(text).suffix and shipped.is_file():

@@ -106,13 +106,33 @@ def test_one_work_directory_option(capsys: pytest.CaptureFixture[str]) -> None:
 # ----------------------------------------------------------------------------- defaults
 
 
+def test_the_default_is_the_shipped_set_that_predicts_the_committed_heap_validation_best() -> None:
+    """The rule behind the default (docs/validation.md): the lowest RMS of (model - DEM)
+    ``xbar_l`` over every heap case of ``docs/validation/rms.csv``, by both speed profiles,
+    among the shipped sets; every grid of ``workflow/config`` that draws a model names it."""
+    import pandas as pd
+    import yaml
+
+    from granmix.model.coefficients import DEFAULT_COEFFICIENTS, SHIPPED_DIR
+
+    rms = pd.read_csv(ROOT / "docs" / "validation" / "rms.csv")
+    shipped = {p.stem for p in SHIPPED_DIR.glob("*.yaml")}
+    every = rms[(rms["min_width_m"] == 0) & rms["coefficients"].isin(shipped)]
+    assert set(every["coefficients"]) == shipped  # every shipped set is validated
+    for _, g in every.groupby("profile"):
+        assert g.loc[g["rms"].idxmin(), "coefficients"] == DEFAULT_COEFFICIENTS
+    named = {f.name: yaml.safe_load(f.read_text()).get("coefficients") for f in (ROOT / "workflow" / "config").glob("*.yaml")}
+    assert {n: c for n, c in named.items() if c and str(c).startswith("granmix-")} == \
+        {n: DEFAULT_COEFFICIENTS for n, c in named.items() if c and str(c).startswith("granmix-")}
+
+
 def test_the_default_coefficient_set_is_shipped(capsys: pytest.CaptureFixture[str]) -> None:
     from granmix.model.coefficients import DEFAULT_COEFFICIENTS, SHIPPED_DIR, load_coefficients
 
-    assert DEFAULT_COEFFICIENTS == "granmix-chute-v2" and (SHIPPED_DIR / f"{DEFAULT_COEFFICIENTS}.yaml").is_file()
+    assert DEFAULT_COEFFICIENTS == "granmix-chute-v3" and (SHIPPED_DIR / f"{DEFAULT_COEFFICIENTS}.yaml").is_file()
     assert load_coefficients(DEFAULT_COEFFICIENTS).name == DEFAULT_COEFFICIENTS
     assert main(["design", "--R-d", "1.5", "--R-rho", "2"]) == 0
-    assert capsys.readouterr().out.startswith("coefficients: granmix-chute-v2 (")
+    assert capsys.readouterr().out.startswith("coefficients: granmix-chute-v3 (")
     for p in _parsers():
         for action in p._actions:
             if "--coefficients" in action.option_strings:

@@ -22,7 +22,7 @@ mpi: mpiexec --bind-to none
 # The model curves come from the coefficient set granmix calibrated from its own chute
 # runs (docs/calibration.md): R_d 1.25 to 3, R_rho 1 to 4, R_rho R_d^3 up to 62.5, which
 # holds every point of this grid.
-coefficients: granmix-chute-v2
+coefficients: granmix-chute-v3
 series:
   - name: feed-0.1
     overrides: {feed: {c_l: 0.1}}
