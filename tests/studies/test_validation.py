@@ -60,7 +60,10 @@ def test_validate_writes_its_table_rms_and_figure(tmp_path: Path) -> None:
     runs = [analysed(tmp_path, f"r{k}", x, 0.015, R_rho=r) for k, (x, r) in enumerate([(0.8, 1.0), (0.55, 2.0)])]
     assert main(["validate", *map(str, runs), "-o", str(tmp_path / "val")]) == 0
     cases = pd.read_csv(tmp_path / "val" / "cases.csv")
-    shipped = {"granmix-chute-v1", "granmix-chute-v2", "granmix-chute-v3"}
+    from granmix.model.coefficients import SHIPPED_DIR
+
+    shipped = {p.stem for p in SHIPPED_DIR.glob("*.yaml")}
+    assert {"granmix-chute-v1", "granmix-chute-v2", "granmix-chute-v3"} <= shipped
     assert set(cases["coefficients"]) == shipped and len(cases) == 2 * len(shipped)
     assert {"case", "scene", "R_d", "R_rho", "c_l", "duration_s", "xbar_l_dem", "xbar_l_dem_se", "xbar_l_model",
             "coefficients", "delta_m"} <= set(cases.columns)
