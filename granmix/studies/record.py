@@ -27,10 +27,13 @@ __all__ = ["RECORD_C_L", "validation_record", "with_validation"]
 RECORD_C_L = 0.1
 
 
+def _bound(v: float) -> str:
+    return f"{float(v):.2f}" if math.isfinite(float(v)) else "open"
+
+
 def _interval(r: "pd.Series") -> str:
-    lo, hi = r["R_rho_dem_lo"], r["R_rho_dem_hi"]
-    text = lambda v: "open" if not math.isfinite(float(v)) else f"{float(v):.2f}"  # noqa: E731
-    return f"{text(lo)}-{text(hi)}"
+    """The DEM crossing's 2-se interval, an open side written as such."""
+    return f"{_bound(r['R_rho_dem_lo'])}-{_bound(r['R_rho_dem_hi'])}"
 
 
 def validation_record(name: str, rms: "pd.DataFrame", crossings: "pd.DataFrame",
