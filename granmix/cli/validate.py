@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 from granmix.cli.common import add_layer_cut_options, heap_selection, use_agg
@@ -23,6 +24,11 @@ def _validate(args: argparse.Namespace) -> int:
     own = _own_fits(args.own_fit or [], args.own_fit_x_min, heap_selection(args, "own-fit-"))
     loaded = [load_coefficients(shipped_or_path(n)) for n in sets]
     records = _record_targets(args.record or [], sets, loaded)
+    missing = [f for f in args.record_figure or [] if not Path(f).is_file()]
+    if missing:
+        from granmix.core.errors import ConfigError
+
+        raise ConfigError(f"validate --record-figure {missing[0]}: no such file; allowed: a figure that exists")
     table = validate_runs(args.run_dirs, loaded, args.previous, args.profile or ["linear"],
                           accuracy=[tuple(pair) for pair in args.accuracy or []], own_fits=own)
     paths = write_validation(table, args.output, {cs.name: cs for cs in loaded})

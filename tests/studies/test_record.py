@@ -28,8 +28,10 @@ def test_the_record_quotes_the_validations_own_rms_and_crossing_and_round_trips(
     mine = _my_set(tmp_path)
     before = load_coefficients(mine)
     runs = [analysed(tmp_path, f"r{k}", x, 0.015, R_rho=r) for k, (x, r) in enumerate([(0.62, 1.0), (0.44, 3.0)])]
+    figure = tmp_path / "map.png"
+    figure.write_bytes(b"png")
     assert main(["validate", *map(str, runs), "--coefficients", str(mine), "--record", str(mine),
-                 "--record-figure", "docs/validation/map40.png", "-o", str(tmp_path / "val")]) == 0
+                 "--record-figure", str(figure), "-o", str(tmp_path / "val")]) == 0
     after = load_coefficients(mine)
     text = after.provenance["validation"]
     cases = pd.read_csv(tmp_path / "val" / "cases.csv")
@@ -40,9 +42,11 @@ def test_the_record_quotes_the_validations_own_rms_and_crossing_and_round_trips(
     dem = 1.0 + 2.0 * 0.12 / (0.12 + 0.06)
     assert cross["R_rho_dem"] == pytest.approx(dem, abs=1e-3)
     assert f"R_d 1.5 at 40 cm: DEM {dem:.2f} (" in text and f"set {cross['R_rho_model']:.2f}" in text
-    assert "docs/validation/map40.png" in text and "validation.png" in text
+    assert str(figure) in text and "validation.png" in text
     # the surfaces and the rest of the provenance are untouched, and the description shows it
-    assert {k: v for k, v in after.provenance.items() if k != "validation"} == before.provenance
+    rest = lambda prov: {k: v for k, v in prov.items() if k != "validation"}  # noqa: E731
+    assert rest(after.provenance) == rest(before.provenance) and after.provenance["validation"] != \
+        before.provenance.get("validation")
     assert after.surface.keys() == before.surface.keys()
     np.testing.assert_allclose(after.evaluate(1.7, 2.3, warn=False), before.evaluate(1.7, 2.3, warn=False), rtol=1e-12)
     assert "validation: granmix validate" in after.describe()
@@ -58,6 +62,9 @@ def test_a_set_not_validated_in_the_run_is_refused_before_anything_is_written(tm
     assert re.search(r"--record granmix-chute-v1: not among the sets this run validates; allowed: .*mine.yaml",
                      capsys.readouterr().err)
     assert not (tmp_path / "val").exists()
+    assert main(["validate", *map(str, runs), "--coefficients", str(mine), "--record", str(mine),
+                 "--record-figure", str(tmp_path / "nope.png"), "-o", str(tmp_path / "val")]) != 0
+    assert "--record-figure " in capsys.readouterr().err and not (tmp_path / "val").exists()
 
 
 def test_a_record_of_a_set_the_tables_lack_names_the_ones_they_hold() -> None:
