@@ -6,7 +6,8 @@ from, how it was made, with which engine and scene, and over which range of
 own LIGGGHTS runs (``granmix/data/coefficients/``, docs/calibration.md):
 ``granmix-chute-v3``, the default of every command (:data:`DEFAULT_COEFFICIENTS`: of the
 shipped sets it predicts granmix's heap DEM best, docs/validation.md), the chute sets
-``granmix-chute-v1`` and ``granmix-chute-v2`` before it, and any heap-calibrated set.  Any other set, made by calibration or
+``granmix-chute-v1`` and ``granmix-chute-v2`` before it, and ``granmix-heap-v1``,
+measured in the flowing layer of granmix's heaps.  Any other set, made by calibration or
 supplied by the user, is read from a YAML file in the format documented in
 ``docs/coefficients.md`` and ``workflow/schemas/coefficients.schema.yaml``.
 

@@ -77,7 +77,9 @@ def validation_record(name: str, rms: "pd.DataFrame", crossings: "pd.DataFrame",
             cells.append(f"{float(r['rms']):.3f} over {where} ({int(r['cases'])}, mean difference "
                          f"{float(r['mean_difference']):+.3f})")
         parts.append(f"RMS(model - DEM) xbar_l, {profile} profile: " + "; ".join(cells) + ".")
-    rows = crossings[(crossings["model"] == f"{name}, linear") & (crossings["c_l"] == RECORD_C_L)]
+    from granmix.studies.validation import model_label
+
+    rows = crossings[(crossings["model"] == model_label(name, "linear")) & (crossings["c_l"] == RECORD_C_L)]
     cells = []
     for _, r in rows.sort_values(["width_m", "R_d"]).iterrows():
         dem = (f"DEM {float(r['R_rho_dem']):.2f} ({_interval(r)})" if math.isfinite(float(r["R_rho_dem"]))

@@ -154,6 +154,11 @@ def accuracy_cases(study_file: str | Path, table_file: str | Path) -> list[dict[
     return out
 
 
+def model_label(set_name: str, profile: str) -> str:
+    """The ``model`` of the validation tables: a coefficient set with the speed profile it was used with."""
+    return f"{set_name}, {profile}"
+
+
 def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence["str | CoefficientSet"],
                   previous: str | Path | None = None, profiles: Sequence[str] = ("linear",),
                   accuracy: Sequence[tuple[str | Path, str | Path]] = (),
@@ -216,7 +221,7 @@ def validate_runs(run_dirs: Sequence[str | Path], coefficient_sets: Sequence["st
         rows.append({**{k: c[k] for k in COLUMNS if k in c}, "xbar_l_model": model, "xbar_l_model_se": model_se,
                      "coefficients": cs.name,
                      "delta_m": delta, "delta_source": "measured" if delta == measured else f"{FLOW_LAYER_DEPTH_D_L:g} d_l",
-                     "profile": kind, "decay": decay, "model": f"{cs.name}, {kind}"})
+                     "profile": kind, "decay": decay, "model": model_label(cs.name, kind)})
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
