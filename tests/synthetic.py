@@ -130,7 +130,7 @@ def flowing_layer_frames(n_frames: int = 30, n_particles: int = 4000, c_l: float
                          shear_rate: float = 20.0, w_l: float = 0.004, depth: float = 0.02,
                          length: float = 0.1, angle_deg: float = 25.0, a: float = 0.05,
                          noise: float = 0.02, d_s: float = D_SMALL, d_l: float = D_LARGE,
-                         seed: int = 0) -> list[LayerFrame]:
+                         u_slip: float = 0.0, seed: int = 0) -> list[LayerFrame]:
     """Frames of a flowing layer under the inclined surface ``z_s = a - tan(angle) x``.
 
     In surface coordinates (``s`` along, ``n`` normal, ``n = 0`` at the surface,
@@ -138,7 +138,8 @@ def flowing_layer_frames(n_frames: int = 30, n_particles: int = 4000, c_l: float
     ``u = shear_rate * (n + depth)``, so ``du/dn = shear_rate``; the large particles move
     normal to the surface at ``w_l`` and the small ones at ``-c_l w_l / (1 - c_l)``, so
     the volume-weighted mixture has zero mean normal velocity and the segregation
-    velocity is ``w_l``.  Each particle velocity carries Gaussian noise of standard
+    velocity is ``w_l``.  The large particles move along the surface ``u_slip`` (m/s)
+    faster than the profile, the small ones at it.  Each particle velocity carries Gaussian noise of standard
     deviation ``noise`` (m/s) per component.  The large volume fraction is ``c_l``.
 
     A particle's top sits at ``n + r <= 0``, so the third-highest top per bin lies
@@ -157,7 +158,7 @@ def flowing_layer_frames(n_frames: int = 30, n_particles: int = 4000, c_l: float
         r = diam / 2
         s = rng.random(n_particles) * length * g  # the foot of the normal spans x in [0, length]
         n = -r - rng.random(n_particles) * (depth - r)
-        u = shear_rate * (n + depth) + noise * rng.standard_normal(n_particles)
+        u = shear_rate * (n + depth) + np.where(is_large, u_slip, 0.0) + noise * rng.standard_normal(n_particles)
         w = np.where(is_large, w_l, w_small) + noise * rng.standard_normal(n_particles)
         # back to (x, z): position = (0, a) + s t + n nhat, t = (1, b)/g, nhat = (-b, 1)/g
         x = (s - b * n) / g
@@ -165,6 +166,46 @@ def flowing_layer_frames(n_frames: int = 30, n_particles: int = 4000, c_l: float
         vx = (u - b * w) / g
         vz = (b * u + w) / g
         frames.append(LayerFrame(x=x, z=z, vx=vx, vz=vz, is_large=is_large, diameter=diam))
+    return frames
+
+
+def balanced_layer_frames(n_frames: int = 40, n_particles: int = 6000, c_l: float = 0.4,
+                          shear_rate: float = 20.0, depth: float = 0.02, length: float = 0.1,
+                          decay_length: float = 0.15, angle_deg: float = 25.0, a: float = 0.05,
+                          noise: float = 0.01, d_s: float = D_SMALL, d_l: float = D_LARGE,
+                          seed: int = 0) -> list[LayerFrame]:
+    """Frames of a steady flowing layer that conserves each species' volume.
+
+    In surface coordinates (``s`` along, foot ``x`` in ``[0, length]``; ``n`` normal, 0 at
+    the surface) both species move along the surface at ``u = shear_rate (n + depth)
+    (1 - x / decay_length)``: the layer slows along the surface and material leaves it
+    through the bed. A species' centres fill ``[-depth, -r]`` uniformly (``r`` its radius,
+    number fraction of the large ones from ``c_l`` by volume), so volume conservation
+    ``d(u)/dx + d(w)/dn = 0`` per species, with nothing crossing the top of its band, gives
+    its normal velocity ``w_i(n) = -(1 / decay_length) int_n^{-r_i} shear_rate (n' + depth) dn'``.
+    The two bands' tops differ, so the large particles move relative to the mixture:
+    ``w_L - w_S = (shear_rate / decay_length) (depth (r_L - r_S) - (r_L^2 - r_S^2) / 2)``
+    everywhere both are. Gaussian noise of standard deviation ``noise`` (m/s) per component.
+    """
+    rng = np.random.default_rng(seed)
+    v_s, v_l = sphere_volume(d_s), sphere_volume(d_l)
+    frac_large_count = (c_l / v_l) / (c_l / v_l + (1 - c_l) / v_s)
+    b = -np.tan(np.radians(angle_deg))
+    g = np.hypot(1.0, b)
+    frames = []
+    for _ in range(n_frames):
+        is_large = rng.random(n_particles) < frac_large_count
+        diam = np.where(is_large, d_l, d_s)
+        r = diam / 2
+        s = rng.random(n_particles) * length * g
+        n = -r - rng.random(n_particles) * (depth - r)
+        x_foot = s / g
+        u = shear_rate * (n + depth) * (1 - x_foot / decay_length) + noise * rng.standard_normal(n_particles)
+        prim = lambda m: 0.5 * m ** 2 + depth * m  # noqa: E731  (int of (n + depth) dn)
+        w = -(shear_rate / decay_length) * (prim(-r) - prim(n)) + noise * rng.standard_normal(n_particles)
+        x = (s - b * n) / g
+        z = a + (b * s + n) / g
+        frames.append(LayerFrame(x=x, z=z, vx=(u - b * w) / g, vz=(b * u + w) / g, is_large=is_large, diameter=diam))
     return frames
 
 
@@ -198,6 +239,34 @@ def write_scene_json(run_dir: Path, heap_length: float, dt: float, c_feed_volume
         "feed_mass_fraction_large": w, "feed_volume_rate": 1e-5, "feed_mass_rate": 1e-2,
     }
     (run_dir / "scene.json").write_text(json.dumps({"name": "synthetic", "derived": derived}, indent=1))
+
+
+def write_layer_run(run_dir: Path, frames: list[LayerFrame], *, c_feed: float, gap: float, length: float,
+                    frame_dt: float = 0.05, dt: float = 1e-4, R_d: float = 1.5, seed: int = 0,
+                    feed_length: float | None = None) -> Path:
+    """A finished heap run directory (scene.json, post/dump.*, run.json last) whose frames are ``frames``.
+
+    ``gap`` is the plate distance (m), ``length`` the heap length (m), ``frame_dt`` the time
+    between frames (s); ``feed_length`` (m), when given, is recorded as the scene's
+    ``geometry.feed_length``.
+    """
+    (run_dir / "post").mkdir(parents=True)
+    every = int(round(frame_dt / dt))
+    write_scene_json(run_dir, length, dt, c_feed, dump_every=every, steps_total=every * len(frames))
+    doc = json.loads((run_dir / "scene.json").read_text())
+    doc["derived"]["geometry"] = {"gap": gap}
+    geometry: dict[str, float] = {"gap": gap} if feed_length is None else {"gap": gap, "feed_length": feed_length}
+    doc["scene"] = {"species": {"d_s": D_SMALL, "R_d": R_d, "R_rho": 1.0}, "feed": {"c_l": c_feed},
+                    "run": {"seed": seed}, "geometry": geometry}
+    (run_dir / "scene.json").write_text(json.dumps(doc))
+    for k, f in enumerate(frames, start=1):
+        n = f.x.size
+        cols = {"x": f.x, "y": np.full(n, gap / 2), "z": f.z, "vx": f.vx, "vz": f.vz}
+        with open(run_dir / "post" / f"dump.{k * every}.liggghts", "w") as fh:
+            write_frame(fh, k * every, np.arange(1, n + 1), np.where(f.is_large, 2, 1), cols,
+                        box=(-0.01, length + 0.01, 0.0, gap, -0.05, 0.1))
+    (run_dir / "run.json").write_text(json.dumps({"wall_time_s": 1.0, "ranks": 1, "steps": every * len(frames)}))
+    return run_dir
 
 
 @dataclass(frozen=True)

@@ -114,6 +114,31 @@ def _measure_heap(args: argparse.Namespace) -> int:
     return 0
 
 
+def _balance_heap(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from granmix.core.errors import ConfigError
+    from granmix.measure.heap_balance import keep_previous_summary, layer_balance
+    from granmix.studies.calibration.runs import write_table
+
+    if not args.run_dirs:
+        raise ConfigError("calibrate balance-heap: nothing to measure; give finished heap run directories")
+    results = [layer_balance(d, t_start=args.t_start, along_bins=args.along_bins, normal_bins=args.normal_bins,
+                             min_shear_rate=args.min_shear_rate) for d in args.run_dirs]
+    summary = pd.DataFrame([s for _, s in results])
+    if args.previous:
+        summary = keep_previous_summary(summary, args.previous)
+    write_table(summary, args.output)
+    if args.bins:
+        write_table(pd.concat([b for b, _ in results], ignore_index=True), args.bins)
+    for _, s in results:
+        print(f"{s['case']} (R_d {s['R_d']:g}, R_rho {s['R_rho']:g}, feed {s['c_l0']:g}): y direct "
+              f"{s['y']:.3f} +- {s['y_se']:.3f}, from the balance {s['y_balance']:.3f} +- {s['y_balance_se']:.3f} "
+              f"(z {s['z']:.1f}, {s['bins']} bins); large along-surface flux {s['u_l_over_u']:.3f} of the mixture's speed")
+    print(f"{args.output}: {len(summary)} run(s)" + (f", {len(results)} measured now" if args.previous else ""))
+    return 0
+
+
 def _analyse(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     import pandas as pd
 
@@ -211,6 +236,27 @@ def _fit_heap(args: argparse.Namespace) -> int:
     return 0
 
 
+def _register_balance_heap(sub: Any) -> None:
+    """Add ``calibrate balance-heap``."""
+    q = sub.add_parser("balance-heap", help="the large species' mass balance in the steady flowing layer of finished "
+                                            "heap runs: the w_l the layer's evolution along the surface implies, "
+                                            "against the w_l measured directly (docs/validation.md)")
+    q.add_argument("run_dirs", nargs="*", metavar="RUN_DIR", help="finished heap run directories")
+    q.add_argument("-o", "--output", required=True, help="CSV table to write, one summary row per run")
+    q.add_argument("--bins", metavar="BINS_CSV", default=None,
+                   help="also write the per-bin table (both estimates of w_l per along pair and normal bin)")
+    q.add_argument("--previous", metavar="SUMMARY_CSV", default=None,
+                   help="an earlier table of this command: its runs not measured now keep their rows")
+    q.add_argument("--t-start", type=float, default=None, metavar="S",
+                   help="measure from this simulated time (s); default: each run's steady start")
+    q.add_argument("--along-bins", type=int, default=4, help="bins along the surface over the heap length (default 4)")
+    q.add_argument("--normal-bins", type=int, default=10,
+                   help="bins normal to the surface, one large diameter each, from the surface down (default 10)")
+    q.add_argument("--min-shear-rate", type=float, default=0.2, metavar="F",
+                   help="the summary's bins: shear rate at least F times the largest (default 0.2)")
+    q.set_defaults(func=_balance_heap)
+
+
 def register(subparsers: Any) -> None:
     """Add ``calibrate`` with its sub-commands to the granmix command line."""
     p = subparsers.add_parser("calibrate", help="calibrate C_1, C_2 from periodic-chute runs (plan, run, measure, fit, report)")
@@ -262,6 +308,8 @@ def register(subparsers: Any) -> None:
     q.add_argument("--normal-bins", type=int, default=10,
                    help="bins normal to the surface, one large diameter each, from the surface down (default 10)")
     q.set_defaults(func=_measure_heap)
+
+    _register_balance_heap(sub)
 
     q = sub.add_parser("fit-heap", help="fit the heap bins of `measure-heap` per point and as surfaces; write the "
                                         "heap-calibrated coefficient set")

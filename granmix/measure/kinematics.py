@@ -19,8 +19,8 @@ downslope for ``b < 0``) and the upward unit normal ``n = (-b, 1) / g``.  A part
   ``w = (vz - b vx) / g``.
 
 Estimates.  Per frame and bin: ``c_l = V_l / V`` (volumes), the mixture velocities
-``u_mix``, ``w_mix`` are volume-weighted means over all particles, ``w_L`` the
-volume-weighted mean over the large ones, ``w_l = w_L - w_mix``; the shear rate is the
+``u_mix``, ``w_mix`` are volume-weighted means over all particles, ``w_L`` and ``u_L`` the
+volume-weighted means over the large ones, ``w_l = w_L - w_mix``; the shear rate is the
 normal derivative of ``u_mix`` between neighbouring normal bins (central differences,
 one-sided at the edges of the occupied range), taken at the bins' volume-weighted
 mean ``n`` rather than their centres, because the bin at the free surface (and at
@@ -106,8 +106,8 @@ class FrameKinematics:
         Particle counts.
     v_large, v_all : (A, M) ndarray
         Particle volume sums (m^3).
-    vu_all : (A, M) ndarray
-        Sum of volume times along-surface velocity (m^4/s).
+    vu_all, vu_large : (A, M) ndarray
+        Sums of volume times along-surface velocity, all and large (m^4/s).
     vn_all : (A, M) ndarray
         Sum of volume times normal coordinate (m^4).
     vw_all, vw_large : (A, M) ndarray
@@ -123,6 +123,7 @@ class FrameKinematics:
     vn_all: np.ndarray
     vw_all: np.ndarray
     vw_large: np.ndarray
+    vu_large: np.ndarray
 
 
 def frame_kinematics(
@@ -207,6 +208,7 @@ def frame_kinematics(
         vn_all=bsum(vol * nn[inside]),
         vw_all=bsum(vol * w[inside]),
         vw_large=bsum(vol * w[inside], lg),
+        vu_large=bsum(vol * u[inside], lg),
     )
 
 
@@ -224,6 +226,10 @@ class Kinematics:
         Large-particle volume concentration and its standard error.
     u, u_se : (A, M) ndarray
         Mixture along-surface velocity (m/s) and standard error.
+    u_large, u_large_se : (A, M) ndarray
+        Along-surface velocity of the large particles (m/s, volume-weighted; NaN where
+        none are) and standard error: with ``c_l`` it gives the large species' own
+        along-surface flux, which the continuum model takes as the mixture's.
     shear_rate, shear_rate_se : (A, M) ndarray
         ``du/dn`` (1/s) and standard error.
     w_l, w_l_se : (A, M) ndarray
@@ -245,6 +251,8 @@ class Kinematics:
     shear_rate_se: np.ndarray
     w_l: np.ndarray
     w_l_se: np.ndarray
+    u_large: np.ndarray
+    u_large_se: np.ndarray
     n_large: np.ndarray
     n_small: np.ndarray
     n_frames: np.ndarray = field(repr=False)
@@ -264,6 +272,7 @@ class Kinematics:
             "u_m_s": self.u.ravel(), "u_se_m_s": self.u_se.ravel(),
             "shear_rate_1_s": self.shear_rate.ravel(), "shear_rate_se_1_s": self.shear_rate_se.ravel(),
             "w_l_m_s": self.w_l.ravel(), "w_l_se_m_s": self.w_l_se.ravel(),
+            "u_large_m_s": self.u_large.ravel(), "u_large_se_m_s": self.u_large_se.ravel(),
         }
         return pd.DataFrame(cols)
 
@@ -338,6 +347,7 @@ def combine_kinematics(
         n_mean = np.where(v_all > 0, np.stack([f.vn_all for f in frames]) / v_all, np.nan)
         w_mix = np.where(v_all > 0, np.stack([f.vw_all for f in frames]) / v_all, np.nan)
         w_large = np.where(v_l > 0, np.stack([f.vw_large for f in frames]) / v_l, np.nan)
+        u_large = np.where(v_l > 0, np.stack([f.vu_large for f in frames]) / v_l, np.nan)
     both = (v_l > 0) & (v_all - v_l > 0)
     w_l = np.where(both, w_large - w_mix, np.nan)
     shear = _normal_gradient(u, n_mean)
@@ -345,10 +355,11 @@ def combine_kinematics(
     u_m, u_se, _ = mean_se(u)
     g_m, g_se, _ = mean_se(shear)
     w_m, w_se, n_fr = mean_se(w_l)
+    ul_m, ul_se, _ = mean_se(u_large)
     return Kinematics(
         along_edges=along_edges, normal_edges=normal_edges,
         c_l=c_m, c_l_se=c_se, u=u_m, u_se=u_se, shear_rate=g_m, shear_rate_se=g_se,
-        w_l=w_m, w_l_se=w_se,
+        w_l=w_m, w_l_se=w_se, u_large=ul_m, u_large_se=ul_se,
         n_large=np.sum([f.n_large for f in frames], axis=0).astype(np.int64),
         n_small=np.sum([f.n_small for f in frames], axis=0).astype(np.int64),
         n_frames=n_fr,

@@ -19,7 +19,7 @@ from granmix.measure.heap_layer import HEAP_TABLE_COLUMNS, measure_heap_run
 from granmix.measure.layer import TABLE_COLUMNS, select_bins
 from granmix.studies.calibration.fit import fit_table
 
-from tests.synthetic import D_LARGE, D_SMALL, flowing_layer_frames, sphere_volume, write_frame, write_scene_json
+from tests.synthetic import D_LARGE, D_SMALL, flowing_layer_frames, sphere_volume, write_layer_run
 
 LENGTH = 0.1      # m, heap length and along-surface extent of the layer
 DEPTH = 0.02      # m, flowing-layer depth normal to the surface
@@ -57,25 +57,10 @@ def gap_for(c: float, phi: float = 0.6) -> float:
 
 def synthetic_heap(run_dir: Path, c: float, w_in: float, seed: int = 0) -> Path:
     """A finished heap run directory whose frames are independent draws of one flowing layer."""
-    (run_dir / "post").mkdir(parents=True)
-    every = int(round(FRAME_DT / DT))
-    write_scene_json(run_dir, LENGTH, DT, c, dump_every=every, steps_total=every * N_FRAMES)
-    doc = json.loads((run_dir / "scene.json").read_text())
-    gap = gap_for(c)
-    doc["derived"]["geometry"] = {"gap": gap}
-    doc["scene"] = {"species": {"d_s": D_SMALL, "R_d": 1.5, "R_rho": 1.0}, "feed": {"c_l": c},
-                    "run": {"seed": seed}, "geometry": {"gap": gap}}
-    (run_dir / "scene.json").write_text(json.dumps(doc))
     frames = flowing_layer_frames(n_frames=N_FRAMES, n_particles=N_PART, c_l=c, shear_rate=GAMMA, w_l=w_in,
                                   depth=DEPTH, length=LENGTH, angle_deg=ANGLE, seed=seed)
-    ids = np.arange(1, N_PART + 1)
-    for k, f in enumerate(frames, start=1):
-        cols = {"x": f.x, "y": np.full(N_PART, gap / 2), "z": f.z, "vx": f.vx, "vz": f.vz}
-        with open(run_dir / "post" / f"dump.{k * every}.liggghts", "w") as fh:
-            write_frame(fh, k * every, ids, np.where(f.is_large, 2, 1), cols,
-                        box=(-0.01, 0.11, 0.0, gap, -0.05, 0.1))
-    (run_dir / "run.json").write_text(json.dumps({"wall_time_s": 1.0, "ranks": 1, "steps": every * N_FRAMES}))
-    return run_dir
+    return write_layer_run(run_dir, frames, c_feed=c, gap=gap_for(c), length=LENGTH, frame_dt=FRAME_DT, dt=DT,
+                           seed=seed)
 
 
 def w_for(c: float) -> float:
@@ -265,6 +250,29 @@ def test_real_heap_is_sheared_in_its_flowing_layer_fastest_at_the_surface(real_h
     one = measure_heap_run(real_heap, along_bins=1)
     assert one["delta_m"].iloc[0] == pytest.approx(res.metrics["flowing_layer"]["delta_m"], rel=1e-12)
     fit_table(select_bins(t))
+
+
+@pytest.mark.liggghts
+def test_the_mass_balance_reads_a_real_heap_and_measures_its_bins_as_the_table_does(real_heap: Path) -> None:
+    """granmix.measure.heap_balance on an engine-written heap: its direct w_l is the heap table's
+    (same frames, blocks and bins, with the shear rate's neighbour above the surface added), and
+    the large particles (equal density, R_rho = 1) move along the surface with the mixture."""
+    from granmix.measure.heap_balance import layer_balance
+
+    bins, summary = layer_balance(real_heap, along_bins=4)
+    table = measure_heap_run(real_heap, along_bins=4)
+    assert summary["t_lo"] == pytest.approx(table["t_lo"].iloc[0]) and summary["bins"] >= 2
+    # a pair's direct w_l is the mean of its two along bins' in the heap table
+    # (a bin with a value in every block, so that the mean of the pair is the pair of the means)
+    full = table[table["n_blocks"] == summary["n_blocks"]].set_index(["x_hi_m", "z_d_l"])["w_l"]
+    width = float(table["x_hi_m"].iloc[0] - table["x_lo_m"].iloc[0])
+    pairs = [(r, full[(r["x_m"], r["z_d_l"])], full[(r["x_m"] + width, r["z_d_l"])]) for _, r in bins.iterrows()
+             if (r["x_m"], r["z_d_l"]) in full.index and (r["x_m"] + width, r["z_d_l"]) in full.index]
+    assert pairs
+    for r, upstream, downstream in pairs:
+        assert r["w_l"] == pytest.approx(0.5 * (upstream + downstream), rel=1e-9)
+    assert np.isfinite([summary["y"], summary["y_se"], summary["y_balance"], summary["y_balance_se"]]).all()
+    assert 0.85 < summary["u_l_over_u"] < 1.15
 
 
 @pytest.mark.liggghts

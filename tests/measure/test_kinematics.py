@@ -76,6 +76,20 @@ def test_segregation_velocity_is_volume_weighted():
     assert est == pytest.approx(w_l, rel=0.05)
 
 
+@pytest.mark.parametrize("u_slip", [0.0, 0.01])
+def test_large_species_along_surface_velocity_recovered(u_slip):
+    # large particles faster than the profile by u_slip: their own mean is the profile's
+    # plus u_slip, the volume-weighted mixture's the profile's plus c_l u_slip
+    c_l = 0.4
+    frames = flowing_layer_frames(n_frames=40, n_particles=4000, c_l=c_l, u_slip=u_slip, noise=0.01, seed=5)
+    k = measure(frames)
+    diff, se = interior(k.u_large - k.u), interior(np.hypot(k.u_large_se, k.u_se))
+    assert np.all(np.isfinite(diff)) and np.all(se > 0)
+    assert np.all(np.abs((diff - (1 - c_l) * u_slip) / se) < 3.5)
+    assert np.mean(diff) == pytest.approx((1 - c_l) * u_slip, abs=0.1 * 0.01)
+    assert {"u_large_m_s", "u_large_se_m_s"} <= set(k.to_pandas())
+
+
 def test_table_and_errors():
     frames = flowing_layer_frames(n_frames=3, n_particles=500, seed=2)
     k = measure(frames, along=2, normal=4)
