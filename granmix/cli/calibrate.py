@@ -118,7 +118,8 @@ def _balance_heap(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from granmix.core.errors import ConfigError
-    from granmix.measure.heap_balance import keep_previous_summary, layer_balance
+    from granmix.core.io import keep_previous_cases
+    from granmix.measure.heap_balance import SUMMARY_COLUMNS, layer_balance
     from granmix.studies.calibration.runs import write_table
 
     if not args.run_dirs:
@@ -127,7 +128,8 @@ def _balance_heap(args: argparse.Namespace) -> int:
                              min_shear_rate=args.min_shear_rate) for d in args.run_dirs]
     summary = pd.DataFrame([s for _, s in results])
     if args.previous:
-        summary = keep_previous_summary(summary, args.previous)
+        summary = keep_previous_cases(summary, args.previous, SUMMARY_COLUMNS, what="earlier layer balance table",
+                                      writer="a table `granmix calibrate balance-heap` wrote")
     write_table(summary, args.output)
     if args.bins:
         write_table(pd.concat([b for b, _ in results], ignore_index=True), args.bins)

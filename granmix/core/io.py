@@ -26,7 +26,7 @@ import json
 import math
 import os
 import shutil
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
@@ -324,3 +324,26 @@ def replace_rows(old: "pd.DataFrame", new: "pd.DataFrame | None", key: Sequence[
     if columns is not None:
         kept, new = kept[list(columns)], new[list(columns)]
     return pd.concat([kept, new], ignore_index=True)
+
+
+def keep_previous_cases(table: "pd.DataFrame | None", path: str | os.PathLike[str], columns: Sequence[str], *,
+                        what: str, writer: str, dtype: Mapping[str, Any] | None = None,
+                        check: "Callable[[pd.DataFrame], None] | None" = None) -> "pd.DataFrame":
+    """``table`` with the rows of an earlier table at ``path`` for the cases it does not hold.
+
+    The earlier table is read with :func:`read_csv_table` (``columns``, ``what``, ``writer``;
+    ``case`` read as text, with ``dtype`` for other columns), given to ``check`` (which
+    raises on a table that must not join), and merged by :func:`replace_rows` on ``case``:
+    its rows first, a case of ``table`` replacing its own. ``table`` may be ``None``.
+
+    >>> import tempfile, pathlib, pandas as pd
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "t.csv"
+    >>> _ = p.write_text("case,x\\n0a1,2.5\\n0b2,1.0\\n")
+    >>> keep_previous_cases(pd.DataFrame({"case": ["0b2"], "x": [7.0]}), p, ["case", "x"], what="t", writer="any")["x"].tolist()
+    [2.5, 7.0]
+    """
+    old = read_csv_table(path, columns, what=what, writer=writer, dtype={"case": str, **dict(dtype or {})})
+    if check is not None:
+        check(old)
+    new = None if table is None else table.astype({"case": str})
+    return replace_rows(old, new, ["case"], columns)

@@ -63,7 +63,7 @@ from granmix.measure.kinematics import combine_kinematics, mean_se
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
-__all__ = ["BINS_COLUMNS", "SUMMARY_COLUMNS", "layer_balance", "keep_previous_summary"]
+__all__ = ["BINS_COLUMNS", "SUMMARY_COLUMNS", "layer_balance"]
 
 #: Per (along pair, normal bin) rows: ``x_m`` the boundary between the two along bins (m),
 #: ``z_d_l`` the normal bin's centre in large diameters, ``used`` whether the summary takes it,
@@ -241,21 +241,3 @@ def _summary(key: dict[str, Any], stacked: dict[str, np.ndarray], used: np.ndarr
     return {**key, "n_blocks": n_blocks, "bins": int(used.sum()), "y": float(y), "y_se": float(y_se),
             "y_balance": float(yb), "y_balance_se": float(yb_se), "z": z, "u_l_over_u": ratio}
 
-
-def keep_previous_summary(table: "pd.DataFrame | None", path: str | Path) -> "pd.DataFrame":
-    """``table`` (summary rows) with the rows of an earlier summary for the runs it does not measure again.
-
-    Run directories do not outlive a session; the summary of their balance does. The earlier
-    rows come first; a run measured again replaces its row.
-
-    Raises
-    ------
-    ConfigError
-        When the earlier table cannot be read or lacks a column of :data:`SUMMARY_COLUMNS`.
-    """
-    from granmix.core.io import read_csv_table, replace_rows
-
-    old = read_csv_table(path, SUMMARY_COLUMNS, what="earlier layer balance table",
-                         writer="a table `granmix calibrate balance-heap` wrote", dtype={"case": str})
-    new = None if table is None else table.astype({"case": str})
-    return replace_rows(old, new, ["case"], SUMMARY_COLUMNS)

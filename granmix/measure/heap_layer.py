@@ -405,14 +405,14 @@ def keep_previous_bins(table: "pd.DataFrame | None", path: str | Path) -> "pd.Da
         When the earlier table cannot be read, lacks a column of :data:`HEAP_TABLE_COLUMNS`,
         or holds a row whose ``role`` is not ``heap`` (a chute table).
     """
-    from granmix.core.io import read_csv_table, replace_rows
+    from granmix.core.io import keep_previous_cases
 
-    old = read_csv_table(path, HEAP_TABLE_COLUMNS, what="earlier heap bins table",
-                         writer="a table `granmix calibrate measure-heap` wrote",
-                         dtype={"case": str, "role": str})
-    roles = sorted(set(old["role"]) - {"heap"})
-    if roles:
-        raise ConfigError(f"{path}: role {roles[0]!r} in column role; allowed: 'heap' "
-                          "(a chute table's bins do not join a heap calibration)")
-    new = None if table is None else table.astype({"case": str})
-    return replace_rows(old, new, ["case"], HEAP_TABLE_COLUMNS)
+    def heap_roles(old: "pd.DataFrame") -> None:
+        roles = sorted(set(old["role"]) - {"heap"})
+        if roles:
+            raise ConfigError(f"{path}: role {roles[0]!r} in column role; allowed: 'heap' "
+                              "(a chute table's bins do not join a heap calibration)")
+
+    return keep_previous_cases(table, path, HEAP_TABLE_COLUMNS, what="earlier heap bins table",
+                               writer="a table `granmix calibrate measure-heap` wrote", dtype={"role": str},
+                               check=heap_roles)

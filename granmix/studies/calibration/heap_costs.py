@@ -71,8 +71,7 @@ def keep_previous_costs(table: "pd.DataFrame", path: str | Path) -> "pd.DataFram
     ConfigError
         When the earlier table cannot be read or lacks a column of :data:`HEAP_COST_COLUMNS`.
     """
-    from granmix.core.io import read_csv_table, replace_rows
+    from granmix.core.io import keep_previous_cases
 
-    old = read_csv_table(path, HEAP_COST_COLUMNS, what="earlier heap cost table",
-                         writer="a table `granmix calibrate measure-heap --costs` wrote", dtype={"case": str})
-    return replace_rows(old, table.astype({"case": str}), ["case"], HEAP_COST_COLUMNS)
+    return keep_previous_cases(table, path, HEAP_COST_COLUMNS, what="earlier heap cost table",
+                               writer="a table `granmix calibrate measure-heap --costs` wrote")
