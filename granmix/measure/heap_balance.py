@@ -240,4 +240,3 @@ def _summary(key: dict[str, Any], stacked: dict[str, np.ndarray], used: np.ndarr
     z = float((yb - y) / math.hypot(yb_se, y_se)) if np.isfinite(yb_se * y_se) and (yb_se or y_se) else math.nan
     return {**key, "n_blocks": n_blocks, "bins": int(used.sum()), "y": float(y), "y_se": float(y_se),
             "y_balance": float(yb), "y_balance_se": float(yb_se), "z": z, "u_l_over_u": ratio}
-
