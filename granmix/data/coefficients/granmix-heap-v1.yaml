@@ -15,10 +15,11 @@ provenance:
   date: '2026-12-21'
   engine: LIGGGHTS-PUBLIC 3.8.0 (Debian package liggghts, Open MPI)
   scene: granmix heap preset paper with the grid's overrides (workflow/config/heap-calibration.yaml)
-  notes: 'Width check at local c_l = 0.1, full-width heap against the fit: none. Regenerate:
-    the runs and measure-heap as the header of workflow/config/heap-calibration.yaml
-    gives them (series by series, so that a check case another grid shares runs once,
-    in that grid''s results), then granmix calibrate fit-heap workflow/config/heap-calibration.yaml
+  notes: 'Width check at local c_l = 0.1, full-width heap against the fit: (R_d=1.5,
+    R_rho=2): y=0.0249+-0.0246 against 0.0299+-0.0144 (z=-0.2). Regenerate: the runs
+    and measure-heap as the header of workflow/config/heap-calibration.yaml gives
+    them (series by series, so that a check case another grid shares runs once, in
+    that grid''s results), then granmix calibrate fit-heap workflow/config/heap-calibration.yaml
     granmix/data/coefficients/granmix-heap-v1.bins.csv -o granmix-heap-v1.yaml (the
     fit alone from the committed bins table needs only this last step). Point fits:
     (R_d=1.25, R_rho=1): C_1=0.0602+-0.0161, C_2=-0.0114+-0.0392, chi2/dof=1.68, 29
@@ -33,20 +34,20 @@ provenance:
     19 bins; (R_d=2, R_rho=2): C_1=0.0229+-0.0275, C_2=0.4250+-0.0709, chi2/dof=1.47,
     20 bins; (R_d=2, R_rho=3): C_1=0.0095+-0.0201, C_2=0.3391+-0.0521, chi2/dof=0.84,
     20 bins; (R_d=2, R_rho=4): C_1=-0.1085+-0.0267, C_2=0.5334+-0.0584, chi2/dof=0.75,
-    19 bins; (R_d=2.5, R_rho=1): C_1=0.2321+-0.0905, C_2=-0.2958+-0.3686, chi2/dof=5.14,
-    9 bins; (R_d=2.5, R_rho=2): C_1=0.0505+-0.0405, C_2=0.4769+-0.0944, chi2/dof=1.49,
+    19 bins; (R_d=2.5, R_rho=1): C_1=0.1476+-0.0672, C_2=0.2841+-0.1950, chi2/dof=4.30,
+    17 bins; (R_d=2.5, R_rho=2): C_1=0.0505+-0.0405, C_2=0.4769+-0.0944, chi2/dof=1.49,
     19 bins; (R_d=2.5, R_rho=3): C_1=-0.0532+-0.0399, C_2=0.6028+-0.1195, chi2/dof=0.61,
     16 bins; (R_d=2.5, R_rho=4): C_1=-0.1163+-0.0427, C_2=0.6233+-0.0822, chi2/dof=0.56,
     14 bins.'
   validation: 'granmix validate, 2026-12-21. RMS(model - DEM) xbar_l, exponential
-    profile: 0.058 over all heap cases (40, mean difference -0.001); 0.068 over the
-    40 cm cases (9, mean difference -0.015). RMS(model - DEM) xbar_l, linear profile:
-    0.060 over all heap cases (61, mean difference -0.011); 0.068 over the 40 cm cases
-    (12, mean difference -0.016). Crossing density ratio at feed c_l = 0.1 (linear
-    profile): R_d 1.5 at 10 cm: DEM 2.50 (2.27-2.69), set 2.42; R_d 1.25 at 20 cm:
-    DEM 1.98 (1.87-2.14), set 1.84; R_d 1.5 at 20 cm: DEM 2.41 (2.28-2.53), set 2.42;
+    profile: 0.059 over all heap cases (42, mean difference -0.004); 0.068 over the
+    40 cm cases (10, mean difference -0.020). RMS(model - DEM) xbar_l, linear profile:
+    0.061 over all heap cases (63, mean difference -0.013); 0.069 over the 40 cm cases
+    (13, mean difference -0.020). Crossing density ratio at feed c_l = 0.1 (linear
+    profile): R_d 1.5 at 10 cm: DEM 2.50 (2.27-2.69), set 2.40; R_d 1.25 at 20 cm:
+    DEM 1.98 (1.87-2.14), set 1.85; R_d 1.5 at 20 cm: DEM 2.41 (2.28-2.53), set 2.40;
     R_d 2 at 20 cm: DEM 2.70 (2.57-2.83), set 3.19; R_d 2.5 at 20 cm: DEM 2.65 (2.50-2.79),
-    set 3.68; R_d 1.5 at 40 cm: DEM 2.43 (2.37-2.48), set 2.42; R_d 2 at 40 cm: DEM
+    set 3.74; R_d 1.5 at 40 cm: DEM 2.42 (2.38-2.46), set 2.40; R_d 2 at 40 cm: DEM
     2.82 (2.71-2.96), set 3.19. Figures: scatter docs/validation/validation.png, cases
     docs/validation/cases.csv, crossings docs/validation/crossings.csv, figure 1 docs/validation/map40.png,
     figure 2 docs/validation/equilibrium-dem.png.'
@@ -63,46 +64,46 @@ validity:
 surface:
   kind: polynomial
   C_1:
-  - - 0.016125607939319983
-    - -0.07753331130334858
-  - - 0.15692330739267635
-    - -0.09761340220093148
+  - - 0.0232925095936789
+    - -0.08384548655376871
+  - - 0.13260142954790566
+    - -0.07604605873052347
   C_2:
-  - - -0.12422080864564267
-    - 0.1437626040077351
-  - - 0.6018908864573671
-    - -0.03282703896957884
+  - - -0.13000355108954098
+    - 0.14869674642476172
+  - - 0.6214389448564583
+    - -0.04960533024312941
   C_1_cov:
-  - - 0.0007306706882511039
-    - -0.0006706743747581334
-    - -0.001682143745870892
-    - 0.0015222024186263131
-  - - -0.0006706743747581332
-    - 0.0009539729734855346
-    - 0.001511154281338725
-    - -0.0019120706103012911
-  - - -0.001682143745870893
-    - 0.0015111542813387255
-    - 0.004838244011163564
-    - -0.004323656234758736
-  - - 0.0015222024186263134
-    - -0.0019120706103012916
-    - -0.004323656234758736
-    - 0.004934695863991092
+  - - 0.0006417233427707034
+    - -0.0005907875047279674
+    - -0.0014257518354450873
+    - 0.0012931051826583285
+  - - -0.0005907875047279675
+    - 0.0008629033557111795
+    - 0.001283650959315113
+    - -0.0016777208037179632
+  - - -0.0014257518354450875
+    - 0.0012836509593151131
+    - 0.004017759048082056
+    - -0.0035941921839417247
+  - - 0.001293105182658329
+    - -0.0016777208037179637
+    - -0.0035941921839417247
+    - 0.004225096845451661
   C_2_cov:
-  - - 0.004531872363081915
-    - -0.004080504652015439
-    - -0.010526946803665865
-    - 0.009285207192996978
-  - - -0.0040805046520154395
-    - 0.005363148264517052
-    - 0.009215340246648995
-    - -0.010899151263287594
-  - - -0.010526946803665869
-    - 0.009215340246648999
-    - 0.030354934171967437
-    - -0.026326587436241337
-  - - 0.009285207192996976
-    - -0.010899151263287594
-    - -0.026326587436241333
-    - 0.028434157350931428
+  - - 0.0035447342658340075
+    - -0.003206042268219221
+    - -0.007911897842518495
+    - 0.007003055412531525
+  - - -0.00320604226821922
+    - 0.00433362099017084
+    - 0.006948917805145437
+    - -0.008503564920497128
+  - - -0.007911897842518495
+    - 0.006948917805145437
+    - 0.022302823040035634
+    - -0.019374313880383496
+  - - 0.007003055412531525
+    - -0.008503564920497126
+    - -0.019374313880383496
+    - 0.021587645240524627
