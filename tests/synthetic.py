@@ -173,19 +173,21 @@ def balanced_layer_frames(n_frames: int = 40, n_particles: int = 6000, c_l: floa
                           shear_rate: float = 20.0, depth: float = 0.02, length: float = 0.1,
                           decay_length: float = 0.15, angle_deg: float = 25.0, a: float = 0.05,
                           noise: float = 0.01, d_s: float = D_SMALL, d_l: float = D_LARGE,
-                          seed: int = 0) -> list[LayerFrame]:
+                          large_speedup: float = 0.0, seed: int = 0) -> list[LayerFrame]:
     """Frames of a steady flowing layer that conserves each species' volume.
 
-    In surface coordinates (``s`` along, foot ``x`` in ``[0, length]``; ``n`` normal, 0 at
-    the surface) both species move along the surface at ``u = shear_rate (n + depth)
-    (1 - x / decay_length)``: the layer slows along the surface and material leaves it
+    In surface coordinates (``s`` the distance along the surface, m, the foot ``x`` in
+    ``[0, length]``; ``n`` normal, 0 at the surface) the small particles move along the
+    surface at ``u = shear_rate (n + depth) (1 - s / decay_length)`` and the large ones at
+    ``(1 + large_speedup) u``: the layer slows along the surface and material leaves it
     through the bed. A species' centres fill ``[-depth, -r]`` uniformly (``r`` its radius,
     number fraction of the large ones from ``c_l`` by volume), so volume conservation
-    ``d(u)/dx + d(w)/dn = 0`` per species, with nothing crossing the top of its band, gives
-    its normal velocity ``w_i(n) = -(1 / decay_length) int_n^{-r_i} shear_rate (n' + depth) dn'``.
-    The two bands' tops differ, so the large particles move relative to the mixture:
-    ``w_L - w_S = (shear_rate / decay_length) (depth (r_L - r_S) - (r_L^2 - r_S^2) / 2)``
-    everywhere both are. Gaussian noise of standard deviation ``noise`` (m/s) per component.
+    ``d(u_i)/ds + d(w_i)/dn = 0`` per species, with nothing crossing the top of its band,
+    gives its normal velocity ``w_i(n) = -(1 + k_i) / decay_length int_n^{-r_i} shear_rate
+    (n' + depth) dn'`` (``k_i`` the species' speed-up). With no speed-up the two bands' tops
+    alone make the large particles move relative to the mixture:
+    ``w_L - w_S = (shear_rate / decay_length) (depth (r_L - r_S) - (r_L^2 - r_S^2) / 2)``.
+    Gaussian noise of standard deviation ``noise`` (m/s) per component.
     """
     rng = np.random.default_rng(seed)
     v_s, v_l = sphere_volume(d_s), sphere_volume(d_l)
@@ -199,10 +201,10 @@ def balanced_layer_frames(n_frames: int = 40, n_particles: int = 6000, c_l: floa
         r = diam / 2
         s = rng.random(n_particles) * length * g
         n = -r - rng.random(n_particles) * (depth - r)
-        x_foot = s / g
-        u = shear_rate * (n + depth) * (1 - x_foot / decay_length) + noise * rng.standard_normal(n_particles)
+        speed = 1.0 + np.where(is_large, large_speedup, 0.0)
+        u = speed * shear_rate * (n + depth) * (1 - s / decay_length) + noise * rng.standard_normal(n_particles)
         prim = lambda m: 0.5 * m ** 2 + depth * m  # noqa: E731  (int of (n + depth) dn)
-        w = -(shear_rate / decay_length) * (prim(-r) - prim(n)) + noise * rng.standard_normal(n_particles)
+        w = -speed * (shear_rate / decay_length) * (prim(-r) - prim(n)) + noise * rng.standard_normal(n_particles)
         x = (s - b * n) / g
         z = a + (b * s + n) / g
         frames.append(LayerFrame(x=x, z=z, vx=(u - b * w) / g, vz=(b * u + w) / g, is_large=is_large, diameter=diam))

@@ -122,16 +122,17 @@ def _balance_heap(args: argparse.Namespace) -> int:
     from granmix.measure.heap_balance import SUMMARY_COLUMNS, layer_balance
     from granmix.studies.calibration.runs import write_table
 
-    if not args.run_dirs:
-        raise ConfigError("calibrate balance-heap: nothing to measure; give finished heap run directories")
+    if not args.run_dirs and not args.previous:
+        raise ConfigError("calibrate balance-heap: nothing to measure; give finished heap run directories "
+                          "and/or --previous SUMMARY_CSV")
     results = [layer_balance(d, t_start=args.t_start, along_bins=args.along_bins, normal_bins=args.normal_bins,
                              min_shear_rate=args.min_shear_rate) for d in args.run_dirs]
-    summary = pd.DataFrame([s for _, s in results])
+    summary = pd.DataFrame([s for _, s in results], columns=list(SUMMARY_COLUMNS))
     if args.previous:
         summary = keep_previous_cases(summary, args.previous, SUMMARY_COLUMNS, what="earlier layer balance table",
                                       writer="a table `granmix calibrate balance-heap` wrote")
     write_table(summary, args.output)
-    if args.bins:
+    if args.bins and results:
         write_table(pd.concat([b for b, _ in results], ignore_index=True), args.bins)
     for _, s in results:
         print(f"{s['case']} (R_d {s['R_d']:g}, R_rho {s['R_rho']:g}, feed {s['c_l0']:g}): y direct "
@@ -246,7 +247,8 @@ def _register_balance_heap(sub: Any) -> None:
     q.add_argument("run_dirs", nargs="*", metavar="RUN_DIR", help="finished heap run directories")
     q.add_argument("-o", "--output", required=True, help="CSV table to write, one summary row per run")
     q.add_argument("--bins", metavar="BINS_CSV", default=None,
-                   help="also write the per-bin table (both estimates of w_l per along pair and normal bin)")
+                   help="also write the per-bin table of the runs measured now (both estimates of w_l per "
+                        "along pair and normal bin)")
     q.add_argument("--previous", metavar="SUMMARY_CSV", default=None,
                    help="an earlier table of this command: its runs not measured now keep their rows")
     q.add_argument("--t-start", type=float, default=None, metavar="S",

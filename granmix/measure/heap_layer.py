@@ -170,8 +170,11 @@ def _steady_start(run_dir: Path, times: np.ndarray) -> float:
 
 
 def _frame_pass(run_dir: Path, scene: SceneInfo, along_bins: int, normal_bins: int,
-                threshold_factor: float) -> tuple[FramePlan, Tracks]:
-    """One serial pass over the dump frames with the kinematics bins, as ``granmix analyse --kinematics``."""
+                threshold_factor: float, cap: float = 0.0) -> tuple[FramePlan, Tracks]:
+    """One serial pass over the dump frames with the kinematics bins, as ``granmix analyse --kinematics``;
+    ``cap`` > 0 (m) adds a normal bin that high above the surface line on top."""
+    import dataclasses
+
     from granmix.measure.dumps import dump_files
     from granmix.measure.heap_input import track_frames
     from granmix.measure.parallel import Communicator
@@ -184,6 +187,9 @@ def _frame_pass(run_dir: Path, scene: SceneInfo, along_bins: int, normal_bins: i
     v_th = threshold_factor * math.sqrt(GRAVITY * scene.d_small)
     plan = FramePlan.build(scene, bin_edges(scene.heap_length, SURFACE_BINS), v_th, (along_bins, normal_bins),
                            retired=read_retired(run_dir))
+    if cap > 0:
+        assert plan.k_normal is not None
+        plan = dataclasses.replace(plan, k_normal=np.r_[plan.k_normal, cap])
     tracks = track_frames(run_dir, files, plan, scene.dt, Communicator(None))
     assert tracks is not None  # serial: rank 0
     return plan, tracks

@@ -49,6 +49,15 @@ def balanced(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="module")
+def faster(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The balanced layer with its large particles 20 % faster along the surface (and so faster down)."""
+    frames = balanced_layer_frames(n_frames=48, n_particles=8000, c_l=0.4, shear_rate=GAMMA, depth=DEPTH,
+                                   length=LENGTH, decay_length=DECAY, large_speedup=0.2, seed=5)
+    return write_layer_run(tmp_path_factory.mktemp("layers") / "faster", frames, c_feed=0.4, gap=GAP, length=LENGTH,
+                           feed_length=FEED)
+
+
+@pytest.fixture(scope="module")
 def drifting(tmp_path_factory: pytest.TempPathFactory) -> Path:
     frames = flowing_layer_frames(n_frames=48, n_particles=8000, c_l=0.4, shear_rate=GAMMA, w_l=0.004,
                                   depth=DEPTH, length=LENGTH, seed=4)
@@ -71,6 +80,18 @@ def test_a_balanced_layer_gives_the_relative_velocity_of_its_construction(balanc
     assert summary["y"] > 0 and summary["u_l_over_u"] == pytest.approx(1.0, abs=0.02)
 
 
+def test_large_particles_running_ahead_are_balanced_with_their_own_along_speed(faster: Path) -> None:
+    # their own along flux, not the mixture's, feeds the balance: with the mixture's the
+    # balance would miss the relative velocity their faster descent gives
+    bins, summary = layer_balance(faster, t_start=0.0, along_bins=5, normal_bins=NORMAL_BINS)
+    inner = bins[bins["used"]]
+    z = (inner["w_l_balance"] - inner["w_l"]) / np.hypot(inner["w_l_balance_se"], inner["w_l_se"])
+    assert np.all(np.abs(z) < 4), z.round(2).tolist()
+    assert abs(summary["z"]) < 3
+    assert summary["u_l_over_u"] == pytest.approx(1.2 / (1 + 0.4 * 0.2), rel=0.03)
+    assert summary["y"] < 0  # descending faster than the mixture: the relative velocity is downward
+
+
 def test_a_drift_no_steady_layer_can_have_is_found_out(drifting: Path) -> None:
     bins, summary = layer_balance(drifting, t_start=0.0, along_bins=5, normal_bins=NORMAL_BINS)
     inner = bins[bins["used"] & (bins["z_d_l"] > -NORMAL_BINS + 0.5)]
@@ -88,7 +109,7 @@ def test_the_feed_region_is_left_out_and_refused_when_it_leaves_no_pair(tmp_path
     assert not bins.loc[bins["x_m"] < 0.05, "used"].any() and bins.loc[bins["x_m"] >= 0.06, "used"].any()
     wide = write_layer_run(tmp_path / "wide", frames, c_feed=0.4, gap=GAP, length=LENGTH, feed_length=0.05)
     with pytest.raises(AnalysisError, match=r"along_bins = 3: no pair of along bins starts beyond the feed region "
-                                            r"\(geometry.feed_length = 0.05 m\)"):
+                                            r"\(geometry.feed_length = 0.05 m of 0.1 m\); allowed >= 4"):
         layer_balance(wide, t_start=0.0, along_bins=3, normal_bins=NORMAL_BINS)
 
 
@@ -125,3 +146,24 @@ def test_the_command_writes_both_tables_and_keeps_an_earlier_summary(balanced: P
     bad.write_text("case,y\na,1\n")
     assert main(["calibrate", "balance-heap", str(drifting), *args, "--previous", str(bad), "-o", str(both)]) != 0
     assert "bad.csv" in capsys.readouterr().err
+
+
+def test_the_balance_of_exact_fields_is_the_closed_form() -> None:
+    """Fields without noise: the mixture's along flux falls linearly along the surface and the
+    large particles carry (1 + k) times their share of it, so their relative normal velocity
+    at depth h below the top is ``-k F0 h / (lambda phi)`` (from the two balances). The along
+    bins are foot ranges, so their centres lie dx / cos(theta) apart along the surface."""
+    from granmix.measure.heap_balance import _pair_balance
+
+    angle, lam, F0, phi, c0, k = math.radians(30.0), 0.5, 0.2, 0.6, 0.3, 0.25
+    along = np.array([0.0, 0.1, 0.2])
+    dn = np.full((1, 5), 0.003)
+    s = 0.5 * (along[1:] + along[:-1]) / math.cos(angle)
+    flux = np.repeat((F0 * (1 - s / lam))[:, None], 5, axis=1)   # phi u per unit depth, m/s
+    fields = {"flux": flux, "flux_l": c0 * (1 + k) * flux, "phi": np.full_like(flux, phi),
+              "phi_c": np.full_like(flux, phi * c0), "c": np.full_like(flux, c0),
+              "w_l": np.zeros_like(flux), "shear": np.ones_like(flux)}
+    out = _pair_balance(fields, along, dn, angle)
+    h = 0.003 * (5 - np.arange(5) - 0.5)  # from the top of the highest bin down to each bin's centre
+    np.testing.assert_allclose(out["w_l_balance"][0], -k * F0 * h / (lam * phi), rtol=1e-12)
+    np.testing.assert_allclose(out["flux_l"] / out["flux_mix"], 1 + k, rtol=1e-12)
