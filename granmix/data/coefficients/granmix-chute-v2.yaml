@@ -44,14 +44,14 @@ provenance:
     chi2/dof=18.12; (R_d=3, R_rho=1.5): C_1=0.0005+-0.0517, C_2=0.5522+-0.1244, chi2/dof=19.60;
     (R_d=3, R_rho=2): C_1=-0.1819+-0.0529, C_2=0.8944+-0.1331, chi2/dof=17.11.'
   validation: 'granmix validate, 2026-12-21. RMS(model - DEM) xbar_l, exponential
-    profile: 0.052 over all heap cases (42, mean difference -0.006); 0.055 over the
-    40 cm cases (10, mean difference +0.010). RMS(model - DEM) xbar_l, linear profile:
-    0.050 over all heap cases (63, mean difference -0.008); 0.050 over the 40 cm cases
-    (13, mean difference +0.014). Crossing density ratio at feed c_l = 0.1 (linear
+    profile: 0.053 over all heap cases (44, mean difference -0.003); 0.059 over the
+    40 cm cases (12, mean difference +0.021). RMS(model - DEM) xbar_l, linear profile:
+    0.051 over all heap cases (65, mean difference -0.005); 0.054 over the 40 cm cases
+    (15, mean difference +0.022). Crossing density ratio at feed c_l = 0.1 (linear
     profile): R_d 1.5 at 10 cm: DEM 2.50 (2.27-2.69), set 3.03; R_d 1.25 at 20 cm:
     DEM 1.98 (1.87-2.14), set 2.15; R_d 1.5 at 20 cm: DEM 2.41 (2.28-2.53), set 3.03;
     R_d 2 at 20 cm: DEM 2.70 (2.57-2.83), set 2.71; R_d 2.5 at 20 cm: DEM 2.65 (2.50-2.79),
-    set 2.00; R_d 1.5 at 40 cm: DEM 2.42 (2.38-2.46), set 3.03; R_d 2 at 40 cm: DEM
+    set 2.00; R_d 1.5 at 40 cm: DEM 2.38 (2.30-2.47), set 3.03; R_d 2 at 40 cm: DEM
     2.82 (2.71-2.96), set 2.71. Figures: scatter docs/validation/validation.png, cases
     docs/validation/cases.csv, crossings docs/validation/crossings.csv, figure 1 docs/validation/map40.png,
     figure 2 docs/validation/equilibrium-dem.png.'

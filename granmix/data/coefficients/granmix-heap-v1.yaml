@@ -16,38 +16,38 @@ provenance:
   engine: LIGGGHTS-PUBLIC 3.8.0 (Debian package liggghts, Open MPI)
   scene: granmix heap preset paper with the grid's overrides (workflow/config/heap-calibration.yaml)
   notes: 'Width check at local c_l = 0.1, full-width heap against the fit: (R_d=1.5,
-    R_rho=2): y=0.0249+-0.0246 against 0.0299+-0.0144 (z=-0.2). Regenerate: the runs
-    and measure-heap as the header of workflow/config/heap-calibration.yaml gives
-    them (series by series, so that a check case another grid shares runs once, in
-    that grid''s results), then granmix calibrate fit-heap workflow/config/heap-calibration.yaml
-    granmix/data/coefficients/granmix-heap-v1.bins.csv -o granmix-heap-v1.yaml (the
-    fit alone from the committed bins table needs only this last step). Point fits:
-    (R_d=1.25, R_rho=1): C_1=0.0602+-0.0161, C_2=-0.0114+-0.0392, chi2/dof=1.68, 29
-    bins; (R_d=1.25, R_rho=2): C_1=-0.0153+-0.0217, C_2=0.1081+-0.0467, chi2/dof=1.59,
-    28 bins; (R_d=1.25, R_rho=3): C_1=-0.0699+-0.0220, C_2=0.1783+-0.0496, chi2/dof=2.24,
-    30 bins; (R_d=1.25, R_rho=4): C_1=-0.1093+-0.0309, C_2=0.2597+-0.0663, chi2/dof=3.74,
-    29 bins; (R_d=1.5, R_rho=1): C_1=0.0466+-0.0211, C_2=0.1890+-0.0526, chi2/dof=2.02,
-    28 bins; (R_d=1.5, R_rho=2): C_1=0.0156+-0.0197, C_2=0.1764+-0.0435, chi2/dof=1.60,
-    28 bins; (R_d=1.5, R_rho=3): C_1=-0.0368+-0.0247, C_2=0.2374+-0.0540, chi2/dof=2.37,
-    27 bins; (R_d=1.5, R_rho=4): C_1=-0.0828+-0.0388, C_2=0.2329+-0.0750, chi2/dof=2.28,
-    23 bins; (R_d=2, R_rho=1): C_1=0.0928+-0.0492, C_2=0.3558+-0.1069, chi2/dof=3.83,
-    19 bins; (R_d=2, R_rho=2): C_1=0.0229+-0.0275, C_2=0.4250+-0.0709, chi2/dof=1.47,
-    20 bins; (R_d=2, R_rho=3): C_1=0.0095+-0.0201, C_2=0.3391+-0.0521, chi2/dof=0.84,
-    20 bins; (R_d=2, R_rho=4): C_1=-0.1085+-0.0267, C_2=0.5334+-0.0584, chi2/dof=0.75,
-    19 bins; (R_d=2.5, R_rho=1): C_1=0.1476+-0.0672, C_2=0.2841+-0.1950, chi2/dof=4.30,
-    17 bins; (R_d=2.5, R_rho=2): C_1=0.0505+-0.0405, C_2=0.4769+-0.0944, chi2/dof=1.49,
-    19 bins; (R_d=2.5, R_rho=3): C_1=-0.0532+-0.0399, C_2=0.6028+-0.1195, chi2/dof=0.61,
-    16 bins; (R_d=2.5, R_rho=4): C_1=-0.1163+-0.0427, C_2=0.6233+-0.0822, chi2/dof=0.56,
-    14 bins.'
+    R_rho=2): y=0.0249+-0.0246 against 0.0299+-0.0144 (z=-0.2); (R_d=1.5, R_rho=3):
+    y=0.0019+-0.0215 against -0.0117+-0.0180 (z=+0.5). Regenerate: the runs and measure-heap
+    as the header of workflow/config/heap-calibration.yaml gives them (series by series,
+    so that a check case another grid shares runs once, in that grid''s results),
+    then granmix calibrate fit-heap workflow/config/heap-calibration.yaml granmix/data/coefficients/granmix-heap-v1.bins.csv
+    -o granmix-heap-v1.yaml (the fit alone from the committed bins table needs only
+    this last step). Point fits: (R_d=1.25, R_rho=1): C_1=0.0602+-0.0161, C_2=-0.0114+-0.0392,
+    chi2/dof=1.68, 29 bins; (R_d=1.25, R_rho=2): C_1=-0.0153+-0.0217, C_2=0.1081+-0.0467,
+    chi2/dof=1.59, 28 bins; (R_d=1.25, R_rho=3): C_1=-0.0699+-0.0220, C_2=0.1783+-0.0496,
+    chi2/dof=2.24, 30 bins; (R_d=1.25, R_rho=4): C_1=-0.1093+-0.0309, C_2=0.2597+-0.0663,
+    chi2/dof=3.74, 29 bins; (R_d=1.5, R_rho=1): C_1=0.0466+-0.0211, C_2=0.1890+-0.0526,
+    chi2/dof=2.02, 28 bins; (R_d=1.5, R_rho=2): C_1=0.0156+-0.0197, C_2=0.1764+-0.0435,
+    chi2/dof=1.60, 28 bins; (R_d=1.5, R_rho=3): C_1=-0.0368+-0.0247, C_2=0.2374+-0.0540,
+    chi2/dof=2.37, 27 bins; (R_d=1.5, R_rho=4): C_1=-0.0828+-0.0388, C_2=0.2329+-0.0750,
+    chi2/dof=2.28, 23 bins; (R_d=2, R_rho=1): C_1=0.0928+-0.0492, C_2=0.3558+-0.1069,
+    chi2/dof=3.83, 19 bins; (R_d=2, R_rho=2): C_1=0.0229+-0.0275, C_2=0.4250+-0.0709,
+    chi2/dof=1.47, 20 bins; (R_d=2, R_rho=3): C_1=0.0095+-0.0201, C_2=0.3391+-0.0521,
+    chi2/dof=0.84, 20 bins; (R_d=2, R_rho=4): C_1=-0.1085+-0.0267, C_2=0.5334+-0.0584,
+    chi2/dof=0.75, 19 bins; (R_d=2.5, R_rho=1): C_1=0.1476+-0.0672, C_2=0.2841+-0.1950,
+    chi2/dof=4.30, 17 bins; (R_d=2.5, R_rho=2): C_1=0.0505+-0.0405, C_2=0.4769+-0.0944,
+    chi2/dof=1.49, 19 bins; (R_d=2.5, R_rho=3): C_1=-0.0532+-0.0399, C_2=0.6028+-0.1195,
+    chi2/dof=0.61, 16 bins; (R_d=2.5, R_rho=4): C_1=-0.1163+-0.0427, C_2=0.6233+-0.0822,
+    chi2/dof=0.56, 14 bins.'
   validation: 'granmix validate, 2026-12-21. RMS(model - DEM) xbar_l, exponential
-    profile: 0.059 over all heap cases (42, mean difference -0.004); 0.068 over the
-    40 cm cases (10, mean difference -0.020). RMS(model - DEM) xbar_l, linear profile:
-    0.061 over all heap cases (63, mean difference -0.013); 0.069 over the 40 cm cases
-    (13, mean difference -0.020). Crossing density ratio at feed c_l = 0.1 (linear
+    profile: 0.058 over all heap cases (44, mean difference -0.003); 0.064 over the
+    40 cm cases (12, mean difference -0.013). RMS(model - DEM) xbar_l, linear profile:
+    0.061 over all heap cases (65, mean difference -0.011); 0.066 over the 40 cm cases
+    (15, mean difference -0.015). Crossing density ratio at feed c_l = 0.1 (linear
     profile): R_d 1.5 at 10 cm: DEM 2.50 (2.27-2.69), set 2.40; R_d 1.25 at 20 cm:
     DEM 1.98 (1.87-2.14), set 1.85; R_d 1.5 at 20 cm: DEM 2.41 (2.28-2.53), set 2.40;
     R_d 2 at 20 cm: DEM 2.70 (2.57-2.83), set 3.19; R_d 2.5 at 20 cm: DEM 2.65 (2.50-2.79),
-    set 3.74; R_d 1.5 at 40 cm: DEM 2.42 (2.38-2.46), set 2.40; R_d 2 at 40 cm: DEM
+    set 3.74; R_d 1.5 at 40 cm: DEM 2.38 (2.30-2.47), set 2.40; R_d 2 at 40 cm: DEM
     2.82 (2.71-2.96), set 3.19. Figures: scatter docs/validation/validation.png, cases
     docs/validation/cases.csv, crossings docs/validation/crossings.csv, figure 1 docs/validation/map40.png,
     figure 2 docs/validation/equilibrium-dem.png.'
