@@ -304,8 +304,8 @@ def test_the_heap_calibration_grid_covers_4x4_points_at_two_feeds_and_checks_its
 
 def test_the_40cm_map_grid_is_the_paper_grids_two_rows_bracketing_the_measured_crossing() -> None:
     """workflow/config/map40.yaml: the paper grid's R_d = 1.5 and 2 rows at c_l = 0.1, a point
-    added between the two that bracket the 40 cm DEM crossing at R_d = 1.5, every case
-    retiring and stopping itself."""
+    added between the two that bracketed the 40 cm DEM crossing at R_d = 1.5 (which the
+    committed crossings locate to +-0.2), every case retiring and stopping itself."""
     from granmix.grids.plan import plan_grid
 
     g = load_grid(CONFIGS / "map40.yaml")
@@ -315,9 +315,11 @@ def test_the_40cm_map_grid_is_the_paper_grids_two_rows_bracketing_the_measured_c
     assert mine[2] == rows[2] and sorted(set(mine[1.5]) - set(rows[1.5])) == [2.6] and set(rows[1.5]) <= set(mine[1.5])
     crossings = (REPO / "docs" / "validation" / "crossings.csv").read_text().splitlines()
     dem = next(line.split(",") for line in crossings[1:] if line.startswith("1.5,0.1,0.4,"))
-    lo, hi = float(dem[4]), float(dem[5])
-    # the measured crossing's 2-se interval lies between two neighbouring points of the map's row
-    assert any(a <= lo and hi <= b for a, b in zip(mine[1.5], mine[1.5][1:]))
+    at, lo, hi = float(dem[3]), float(dem[4]), float(dem[5])
+    # the measured crossing lies between two neighbouring points of the map's row, and it is
+    # located to +-0.2 in R_rho (the issue's rule for adding no further point)
+    assert any(a <= at <= b for a, b in zip(mine[1.5], mine[1.5][1:]))
+    assert lo <= at <= hi and (hi - lo) / 2 <= 0.2
     assert all(c.get("geometry.width") == 0.4 and c.get("feed.c_l") == 0.1 for c in g.cases.values())
     assert all(c.get("run.retire") and c.get("run.stop_when") for c in g.cases.values())
     _, totals = plan_grid(g, list(g.series))
