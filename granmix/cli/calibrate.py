@@ -239,6 +239,55 @@ def _fit_heap(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fit_deposits(args: argparse.Namespace) -> int:
+    from granmix.core.io import make_dirs
+    from granmix.model.coefficients import load_coefficients, save_coefficients, shipped_or_path
+    from granmix.studies.calibration.deposits import build_deposit_set, deposit_cases, fit_deposits
+    from granmix.studies.calibration.runs import write_table
+
+    cases = deposit_cases(args.cases)
+    start = load_coefficients(shipped_or_path(args.start))
+    held = args.hold_out_width or []
+    fit = fit_deposits(cases, start, shape=(args.degree_R_d + 1, args.degree_R_rho + 1), floor=args.floor,
+                       held_out_widths=held, source=args.cases)
+    name = args.name or Path(args.output).stem
+    if args.cases_out:
+        write_table(fit.cases, args.cases_out)
+    cset = build_deposit_set(fit, name=name, cases_name=args.cases_out or args.cases, start_name=args.start,
+                             held_out_widths=held, date=args.date)
+    save_coefficients(cset, args.output)
+    if args.report:
+        write_table(fit.cases, make_dirs(args.report) / "cases.csv")
+    print(f"fit-deposits: {len(fit.cases)} cases, chi2 {fit.chi2:.1f} over {fit.dof} dof, {fit.evaluations} solves; "
+          f"RMS(model - DEM) train {fit.rms('train'):.4f}, held out {fit.rms('held-out'):.4f}; wrote {args.output}")
+    return 0
+
+
+def _register_fit_deposits(sub: Any) -> None:
+    """``calibrate fit-deposits``: the continuum model inverted on DEM heap deposits."""
+    from granmix.studies.calibration.deposits import DEFAULT_FLOOR
+
+    q = sub.add_parser("fit-deposits", help="fit C_1, C_2 surfaces so that the continuum model reproduces DEM heap "
+                                            "deposits (the model inverted; docs/calibration.md)")
+    q.add_argument("cases", help="a cases table: `granmix validate`'s cases.csv or this command's --cases-out")
+    q.add_argument("-o", "--output", required=True, help="coefficient YAML to write")
+    q.add_argument("--name", default=None, help="the set's name (default: the output file's stem)")
+    q.add_argument("--start", default="granmix-heap-v1", metavar="NAME|FILE",
+                   help="the set the search starts from, projected on the surfaces' basis (default granmix-heap-v1)")
+    q.add_argument("--hold-out-width", action="append", type=float, metavar="M",
+                   help="leave the cases of this heap length (m) out of the fit; they are only predicted (repeatable)")
+    q.add_argument("--degree-R-d", type=int, default=1, help="highest power of ln R_d in the surfaces (default 1)")
+    q.add_argument("--degree-R-rho", type=int, default=1, help="highest power of ln R_rho in the surfaces (default 1)")
+    q.add_argument("--floor", type=float, default=DEFAULT_FLOOR,
+                   help=f"model-error floor added in quadrature to each DEM xbar_l error (default {DEFAULT_FLOOR:g})")
+    q.add_argument("--cases-out", metavar="CSV", default=None,
+                   help="write the cases used, with their roles and both predictions; the set's provenance then "
+                        "names this file (an input of this command)")
+    q.add_argument("--report", metavar="DIR", default=None, help="also write DIR/cases.csv (the per-case table)")
+    q.add_argument("--date", default=None, help="provenance date (default: today)")
+    q.set_defaults(func=_fit_deposits)
+
+
 def _register_balance_heap(sub: Any) -> None:
     """Add ``calibrate balance-heap``."""
     q = sub.add_parser("balance-heap", help="the large species' mass balance in the steady flowing layer of finished "
@@ -314,6 +363,7 @@ def register(subparsers: Any) -> None:
     q.set_defaults(func=_measure_heap)
 
     _register_balance_heap(sub)
+    _register_fit_deposits(sub)
 
     q = sub.add_parser("fit-heap", help="fit the heap bins of `measure-heap` per point and as surfaces; write the "
                                         "heap-calibrated coefficient set")

@@ -1,0 +1,298 @@
+"""Coefficients inferred from heap deposits: the continuum model inverted (docs/calibration.md).
+
+The heap calibration (:mod:`granmix.studies.calibration.heap`) measures ``w_l`` in the
+flowing layer and fits ``C_1``, ``C_2`` to it; the chute sets do the same in a periodic
+chute. Both predict the deposits of granmix's own heaps less sorted than the DEM makes
+them (docs/validation.md). This module asks the inverse question: which polynomial
+surfaces ``C_1(R_d, R_rho)``, ``C_2(R_d, R_rho)`` make the continuum model
+(:func:`granmix.model.continuum.solve_heap`, linear speed profile, each case's measured
+flowing-layer depth) reproduce the DEM deposits' ``xbar_l`` of a set of training cases?
+
+:func:`fit_deposits` minimises ``sum ((xbar_model - xbar_dem) / sigma)^2`` over the
+surfaces' coefficients (:func:`scipy.optimize.least_squares`, forward differences),
+with ``sigma^2 = se_dem^2 + floor^2``: the floor (dimensionless, an ``xbar_l`` error)
+stands for the model's own structural error, so that no case with a tiny DEM error
+decides the fit alone. The covariance is ``(J^T J)^-1`` scaled by ``chi2/dof`` where
+that exceeds 1. Cases of the held-out widths do not enter the fit; they are its test.
+
+The result is an *effective* law: the segregation flux a continuum heap needs to build
+the DEM's deposits, not a measured segregation velocity. Its ``c_l`` validity is the
+training feeds' range, the only concentrations the deposits inform.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from granmix.core.errors import ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
+    import pandas as pd
+
+    from granmix.model.coefficients import CoefficientSet
+
+#: Columns of the per-case table :func:`fit_deposits` returns.
+CASE_COLUMNS: tuple[str, ...] = ("case", "role", "scene", "R_d", "R_rho", "c_l", "width_m", "delta_m", "d_s_m", "q_m2_s",
+                                 "xbar_l_dem", "xbar_l_dem_se", "xbar_l_start", "xbar_l_fit", "residual", "pull")
+#: Default model-error floor added in quadrature to each DEM error (dimensionless ``xbar_l``).
+DEFAULT_FLOOR = 0.01
+
+
+@dataclass(frozen=True)
+class DepositFit:
+    """What :func:`fit_deposits` found.
+
+    Attributes
+    ----------
+    C_1, C_2 : (I, J) ndarray
+        Coefficient matrices of ``sum_ij a_ij (ln R_d)^i (ln R_rho)^j`` (dimensionless).
+    covariance : (2 I J, 2 I J) ndarray
+        Their covariance, ``C_1``'s terms first, row-major (dimensionless squared).
+    chi2, dof : float, int
+        Weighted sum of squares at the minimum over the training cases and its degrees of freedom.
+    floor : float
+        Model-error floor used in the weights (dimensionless ``xbar_l``).
+    cases : pandas.DataFrame
+        One row per case (:data:`CASE_COLUMNS`): role ``train`` or ``held-out``, the
+        start set's and the fit's ``xbar_l``, the residual (fit - DEM) and its pull; the
+        table is itself an input :func:`deposit_cases` reads.
+    evaluations : int
+        Continuum solves of the training batch spent.
+    """
+
+    C_1: "np.ndarray"
+    C_2: "np.ndarray"
+    covariance: "np.ndarray"
+    chi2: float
+    dof: int
+    floor: float
+    cases: "pd.DataFrame"
+    evaluations: int
+
+    def rms(self, role: str) -> float:
+        """RMS of (fit - DEM) ``xbar_l`` over the cases of one role (NaN if none)."""
+        import numpy as np
+
+        r = self.cases.loc[self.cases["role"] == role, "residual"].to_numpy(float)
+        return float(np.sqrt(np.mean(r**2))) if r.size else float("nan")
+
+
+def _check_cases(cases: "pd.DataFrame", source: str) -> None:
+    """Refuse a case table that cannot be fitted: missing columns, bad values."""
+    import numpy as np
+
+    need = ("case", "R_d", "R_rho", "c_l", "width_m", "delta_m", "d_s_m", "q_m2_s", "xbar_l_dem", "xbar_l_dem_se")
+    missing = [c for c in need if c not in cases.columns]
+    if missing:
+        raise ConfigError(f"{source}: no column {missing[0]!r}; allowed: a cases.csv `granmix validate` wrote "
+                          f"(columns {', '.join(need)})")
+    for col, lo in (("R_d", 1.0), ("R_rho", 0.0), ("width_m", 0.0), ("delta_m", 0.0), ("d_s_m", 0.0), ("q_m2_s", 0.0)):
+        v = cases[col].to_numpy(float)
+        bad = ~np.isfinite(v) | (v < lo) | ((v == lo) & (lo == 0.0))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ConfigError(f"{source}: case {cases['case'].iloc[i]}: {col} = {float(v[i])!r}; allowed: a finite "
+                              f"value {'>=' if lo else '>'} {lo:g}")
+    for col in ("c_l", "xbar_l_dem"):
+        v = cases[col].to_numpy(float)
+        bad = ~np.isfinite(v) | (v < 0.0) | (v > 1.0)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ConfigError(f"{source}: case {cases['case'].iloc[i]}: {col} = {float(v[i])!r}; allowed: 0 to 1")
+
+
+def predict_xbar(cases: "pd.DataFrame", coefficients: "CoefficientSet", *, nx: int | None = None,
+                 nz: int | None = None) -> "np.ndarray":
+    """The continuum model's ``xbar_l`` of each case (linear profile, the case's ``delta_m``).
+
+    Cases are solved in batches of one heap length, small diameter and feed rate.
+    """
+    import numpy as np
+
+    from granmix.model import continuum
+
+    grid = {k: v for k, v in (("nx", nx), ("nz", nz)) if v is not None}
+    out = np.full(len(cases), np.nan)
+    for (L, d_s, q), g in cases.groupby(["width_m", "d_s_m", "q_m2_s"], sort=False):
+        pos = cases.index.get_indexer(g.index)
+        sol = continuum.solve_heap(g["R_d"].to_numpy(float), g["R_rho"].to_numpy(float), g["c_l"].to_numpy(float),
+                                   coefficients, L=float(L), delta=g["delta_m"].to_numpy(float), d_s=float(d_s),
+                                   q=float(q), warn=False, **grid)
+        out[pos] = 0.5 + sol.offset
+    return out
+
+
+def polynomial_set(C_1: "np.ndarray", C_2: "np.ndarray", *, name: str = "deposit-fit",
+                   provenance: Mapping[str, str] | None = None, validity: Any = None,
+                   covariance: tuple["np.ndarray", "np.ndarray"] | None = None) -> "CoefficientSet":
+    """A polynomial :class:`~granmix.model.coefficients.CoefficientSet` of two coefficient matrices."""
+    from granmix.model.coefficients import CoefficientSet, Validity
+
+    prov = dict(provenance or {"source": "deposit fit", "method": "continuum model inverted on heap deposits",
+                               "date": "1970-01-01", "engine": "none", "scene": "none"})
+    val = validity or Validity((1.0, 10.0), (1e-3, 1e3), (0.0, 1.0))
+    return CoefficientSet.polynomial(C_1, C_2, prov, val, name=name, covariance=covariance)
+
+
+def project_start(start: "CoefficientSet", cases: "pd.DataFrame", shape: tuple[int, int]) -> "np.ndarray":
+    """Start coefficients: the start set's ``C_1``, ``C_2`` at the cases' ratios, least-squares
+    projected on the polynomial basis of ``shape`` (``C_1``'s terms, then ``C_2``'s)."""
+    import numpy as np
+
+    from granmix.model.coefficients import log_basis
+
+    pts = cases[["R_d", "R_rho"]].drop_duplicates().to_numpy(float)
+    C1, C2 = start.evaluate(pts[:, 0], pts[:, 1], warn=False)
+    B = log_basis(pts[:, 0], pts[:, 1], shape)
+    a1 = np.linalg.lstsq(B, np.asarray(C1, float), rcond=None)[0]
+    a2 = np.linalg.lstsq(B, np.asarray(C2, float), rcond=None)[0]
+    return np.concatenate([a1, a2])
+
+
+def fit_deposits(cases: "pd.DataFrame", start: "CoefficientSet", *, shape: tuple[int, int] = (2, 2),
+                 floor: float = DEFAULT_FLOOR, held_out_widths: Sequence[float] = (), source: str = "cases",
+                 nx: int | None = None, nz: int | None = None) -> DepositFit:
+    """Fit polynomial surfaces so that the continuum model reproduces the training deposits.
+
+    Parameters
+    ----------
+    cases : pandas.DataFrame
+        One row per heap case with ``case, R_d, R_rho, c_l, width_m`` (m), ``delta_m`` (m),
+        ``d_s_m`` (m), ``q_m2_s`` (m^2/s), ``xbar_l_dem`` and ``xbar_l_dem_se``.
+    start : CoefficientSet
+        Where the search starts (projected on the polynomial basis, :func:`project_start`).
+    shape : (I, J)
+        Powers ``i < I`` of ``ln R_d`` and ``j < J`` of ``ln R_rho`` of both surfaces.
+    floor : float
+        Model-error floor added in quadrature to each DEM error (dimensionless, >= 0).
+    held_out_widths : sequence of float
+        Heap lengths (m) whose cases are held out of the fit and only predicted.
+    source : str
+        Name of the table, for messages.
+    nx, nz : int, optional
+        The continuum grid (default: the solver's).
+
+    Raises
+    ------
+    ConfigError
+        For a bad table, a bad shape or floor, a held-out width no case has, or fewer
+        training cases than the fit has coefficients plus two.
+    """
+    import numpy as np
+    import pandas as pd
+    from scipy.optimize import least_squares
+
+    cases = cases.reset_index(drop=True)
+    _check_cases(cases, source)
+    I, J = (int(v) for v in shape)
+    if I < 1 or J < 1:
+        raise ConfigError(f"{source}: surface shape {shape!r}; allowed: at least one power of each ratio (I, J >= 1)")
+    if not (np.isfinite(floor) and floor >= 0.0):
+        raise ConfigError(f"{source}: floor = {floor!r}; allowed: a finite value >= 0")
+    widths = cases["width_m"].to_numpy(float)
+    held = np.zeros(len(cases), bool)
+    for w in held_out_widths:
+        hit = np.isclose(widths, float(w), rtol=1e-6, atol=0.0)
+        if not hit.any():
+            raise ConfigError(f"{source}: held-out width {w!r} m: no case has it; allowed: "
+                              f"{', '.join(f'{v:g}' for v in sorted(set(widths)))}")
+        held |= hit
+    train = cases[~held]
+    k = 2 * I * J
+    if len(train) < k + 2:
+        raise ConfigError(f"{source}: {len(train)} training cases for {k} coefficients; allowed: at least {k + 2}")
+    sigma = np.sqrt(train["xbar_l_dem_se"].fillna(0.0).to_numpy(float) ** 2 + floor**2)
+    if not (sigma > 0).all():
+        raise ConfigError(f"{source}: a training case has neither an error nor a floor; allowed: floor > 0 "
+                          "or every xbar_l_dem_se > 0")
+    y = train["xbar_l_dem"].to_numpy(float)
+    count = [0]
+
+    def residuals(p: np.ndarray) -> np.ndarray:
+        count[0] += 1
+        cs = polynomial_set(p[: k // 2].reshape(I, J), p[k // 2:].reshape(I, J))
+        return (predict_xbar(train, cs, nx=nx, nz=nz) - y) / sigma
+
+    p0 = project_start(start, train, (I, J))
+    res = least_squares(residuals, p0, diff_step=1e-3, x_scale="jac")
+    chi2, dof = float(np.sum(res.fun**2)), len(train) - k
+    cov = np.linalg.pinv(res.jac.T @ res.jac) * max(1.0, chi2 / dof)
+    fitted = polynomial_set(res.x[: k // 2].reshape(I, J), res.x[k // 2:].reshape(I, J))
+    table = pd.DataFrame({c: cases[c] if c in cases else "" for c in ("case", "scene", "R_d", "R_rho", "c_l", "width_m",
+                                                                        "delta_m", "d_s_m", "q_m2_s", "xbar_l_dem",
+                                                                        "xbar_l_dem_se")})
+    table.insert(1, "role", np.where(held, "held-out", "train"))
+    table["xbar_l_start"] = predict_xbar(cases, polynomial_set(p0[: k // 2].reshape(I, J), p0[k // 2:].reshape(I, J)),
+                                         nx=nx, nz=nz)
+    table["xbar_l_fit"] = predict_xbar(cases, fitted, nx=nx, nz=nz)
+    table["residual"] = table["xbar_l_fit"] - table["xbar_l_dem"]
+    table["pull"] = table["residual"] / np.sqrt(table["xbar_l_dem_se"].fillna(0.0) ** 2 + floor**2)
+    return DepositFit(res.x[: k // 2].reshape(I, J), res.x[k // 2:].reshape(I, J), cov, chi2, dof, float(floor),
+                      table[list(CASE_COLUMNS)], count[0])
+
+
+def build_deposit_set(fit: DepositFit, *, name: str, cases_name: str, start_name: str, held_out_widths: Sequence[float],
+                      date: str | None = None) -> "CoefficientSet":
+    """The deposit-inferred coefficient set, with its provenance and validity.
+
+    Validity: the training cases' ``R_d``, ``R_rho`` and feed ``c_l`` spans. The
+    covariance blocks of ``C_1`` and ``C_2`` are kept (the file format holds no
+    cross-covariance between the two surfaces).
+    """
+    import datetime as dt
+
+    import numpy as np
+
+    from granmix.model.coefficients import Validity
+    from granmix.studies.calibration.build import relative_to_cwd
+
+    tr = fit.cases[fit.cases["role"] == "train"]
+    validity = Validity((float(tr["R_d"].min()), float(tr["R_d"].max())), (float(tr["R_rho"].min()), float(tr["R_rho"].max())),
+                        (float(tr["c_l"].min()), float(tr["c_l"].max())))
+    I, J = fit.C_1.shape
+    k = I * J
+    held = ", ".join(f"{w:g}" for w in held_out_widths) or "none"
+    ho = fit.cases[fit.cases["role"] == "held-out"]
+    src = relative_to_cwd(cases_name)
+    prov = {
+        "source": f"granmix heap deposits, {len(tr)} training cases of {src} (widths "
+                  f"{', '.join(f'{w:g}' for w in sorted(set(tr['width_m'])))} m)",
+        "method": (
+            "The continuum heap model (linear speed profile, each case's measured flowing-layer depth) inverted: "
+            f"polynomial surfaces of degree {I - 1} in ln R_d and {J - 1} in ln R_rho fitted by nonlinear least squares "
+            "so that the model's xbar_l matches the DEM deposits' (granmix calibrate fit-deposits), weights "
+            f"1/(se_dem^2 + {fit.floor:g}^2), covariance (J^T J)^-1 scaled by chi2/dof where above 1. An effective law: "
+            "the segregation flux a continuum heap needs to build the DEM deposits, not a measured segregation velocity."
+        ),
+        "date": date or dt.date.today().isoformat(),
+        "engine": "LIGGGHTS-PUBLIC 3.8.0 (Debian package liggghts, Open MPI)",
+        "scene": "granmix heap presets of the training cases (scene column of the cases table)",
+        "notes": (
+            f"Fit: chi2 = {fit.chi2:.1f} over {fit.dof} degrees of freedom, RMS(model - DEM) {fit.rms('train'):.4f} over "
+            f"the {len(tr)} training cases; held-out widths {held} m: RMS {fit.rms('held-out'):.4f} over {len(ho)} cases. "
+            f"Regenerate: granmix calibrate fit-deposits {src} -o {name}.yaml --start {start_name}"
+            + "".join(f" --hold-out-width {w:g}" for w in held_out_widths)
+            + (f" --degree-R-d {I - 1}" if I != 2 else "") + (f" --degree-R-rho {J - 1}" if J != 2 else "")
+            + (f" --floor {fit.floor:g}" if fit.floor != DEFAULT_FLOOR else "") + "."
+        ),
+    }
+    cov = (fit.covariance[:k, :k], fit.covariance[k:, k:])
+    return polynomial_set(fit.C_1, fit.C_2, name=name, provenance=prov, validity=validity,
+                          covariance=tuple(np.asarray(c) for c in cov))  # type: ignore[arg-type]
+
+
+def deposit_cases(path: str) -> "pd.DataFrame":
+    """The DEM side of every case of a ``cases.csv`` (one row per case), with the depth its
+    prediction uses: the measured one, else the model's ``5 d_l`` fallback the table recorded."""
+    import pandas as pd
+
+    from granmix.core.io import read_csv_table
+
+    table = read_csv_table(path, ("case", "R_d", "R_rho", "c_l", "width_m", "delta_m", "d_s_m", "q_m2_s", "xbar_l_dem",
+                                  "xbar_l_dem_se"), what="validation table", writer="a cases.csv `granmix validate` wrote",
+                           dtype={"case": str})
+    one = table.drop_duplicates("case", keep="first").reset_index(drop=True)
+    return pd.DataFrame(one)
