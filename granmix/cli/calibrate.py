@@ -245,6 +245,18 @@ def _fit_deposits(args: argparse.Namespace) -> int:
     from granmix.studies.calibration.deposits import build_deposit_set, deposit_cases, fit_deposits
     from granmix.studies.calibration.runs import write_table
 
+    import math
+
+    from granmix.core.errors import ConfigError
+
+    for flag, value in (("--degree-R-d", args.degree_R_d), ("--degree-R-rho", args.degree_R_rho)):
+        if value < 0:
+            raise ConfigError(f"calibrate fit-deposits {flag} = {value}; allowed: an integer >= 0")
+    if not (math.isfinite(args.floor) and args.floor >= 0.0):
+        raise ConfigError(f"calibrate fit-deposits --floor = {args.floor!r}; allowed: a finite value >= 0")
+    for w in args.hold_out_width or []:
+        if not (math.isfinite(w) and w > 0.0):
+            raise ConfigError(f"calibrate fit-deposits --hold-out-width = {w!r}; allowed: a heap length > 0 m")
     cases = deposit_cases(args.cases)
     start = load_coefficients(shipped_or_path(args.start))
     held = args.hold_out_width or []

@@ -26,7 +26,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from granmix.core.errors import ConfigError
+from granmix.core.errors import ConfigError, ModelError
 
 if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
@@ -35,8 +35,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from granmix.model.coefficients import CoefficientSet
 
 #: Columns of the per-case table :func:`fit_deposits` returns.
-CASE_COLUMNS: tuple[str, ...] = ("case", "role", "scene", "R_d", "R_rho", "c_l", "width_m", "delta_m", "d_s_m", "q_m2_s",
-                                 "xbar_l_dem", "xbar_l_dem_se", "xbar_l_start", "xbar_l_fit", "residual", "pull")
+CASE_COLUMNS: tuple[str, ...] = ("case", "role", "scene", "R_d", "R_rho", "c_l", "width_m", "delta_m", "delta_source",
+                                 "d_s_m", "q_m2_s", "xbar_l_dem", "xbar_l_dem_se", "xbar_l_start", "xbar_l_fit",
+                                 "residual", "pull")
 #: Default model-error floor added in quadrature to each DEM error (dimensionless ``xbar_l``).
 DEFAULT_FLOOR = 0.01
 
@@ -73,35 +74,99 @@ class DepositFit:
     evaluations: int
 
     def rms(self, role: str) -> float:
-        """RMS of (fit - DEM) ``xbar_l`` over the cases of one role (NaN if none)."""
+        """RMS of (fit - DEM) ``xbar_l`` over the cases of one role with a DEM result (NaN if none)."""
         import numpy as np
 
         r = self.cases.loc[self.cases["role"] == role, "residual"].to_numpy(float)
+        r = r[np.isfinite(r)]  # a held-out case may have no DEM result
         return float(np.sqrt(np.mean(r**2))) if r.size else float("nan")
 
 
-def _check_cases(cases: "pd.DataFrame", source: str) -> None:
-    """Refuse a case table that cannot be fitted: missing columns, bad values."""
-    import numpy as np
+_NUMERIC = ("R_d", "R_rho", "c_l", "width_m", "delta_m", "d_s_m", "q_m2_s", "xbar_l_dem", "xbar_l_dem_se")
 
-    need = ("case", "R_d", "R_rho", "c_l", "width_m", "delta_m", "d_s_m", "q_m2_s", "xbar_l_dem", "xbar_l_dem_se")
+
+def _numeric_cases(cases: "pd.DataFrame", source: str) -> "pd.DataFrame":
+    """The table with its numeric columns as floats; a missing column or a cell that is not a
+    number is refused, naming the case, the column and the cell."""
+    import pandas as pd
+
+    need = ("case", *_NUMERIC)
     missing = [c for c in need if c not in cases.columns]
     if missing:
         raise ConfigError(f"{source}: no column {missing[0]!r}; allowed: a cases.csv `granmix validate` wrote "
                           f"(columns {', '.join(need)})")
+    out = cases.reset_index(drop=True).copy()
+    for col in _NUMERIC:
+        v = pd.to_numeric(out[col], errors="coerce")
+        bad = v.isna() & out[col].notna()
+        if bad.any():
+            i = int(bad.to_numpy().nonzero()[0][0])
+            raise ConfigError(f"{source}: case {out['case'].iloc[i]}: {col} = {out[col].iloc[i]!r}; allowed: a number")
+        out[col] = v.astype(float)
+    dup = out["case"].duplicated()
+    if dup.any():
+        raise ConfigError(f"{source}: case {out['case'][dup].iloc[0]} appears twice; allowed: one row per case "
+                          "(read a validation table with deposit_cases)")
+    return out
+
+
+def _check_values(cases: "pd.DataFrame", held: "np.ndarray", source: str) -> None:
+    """Refuse values no case may have, and DEM results a training case must have."""
+    import numpy as np
+
+    def refuse(mask: np.ndarray, col: str, allowed: str) -> None:
+        if mask.any():
+            i = int(np.flatnonzero(mask)[0])
+            raise ConfigError(f"{source}: case {cases['case'].iloc[i]}: {col} = {float(cases[col].iloc[i])!r}; "
+                              f"allowed: {allowed}")
+
     for col, lo in (("R_d", 1.0), ("R_rho", 0.0), ("width_m", 0.0), ("delta_m", 0.0), ("d_s_m", 0.0), ("q_m2_s", 0.0)):
         v = cases[col].to_numpy(float)
-        bad = ~np.isfinite(v) | (v < lo) | ((v == lo) & (lo == 0.0))
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ConfigError(f"{source}: case {cases['case'].iloc[i]}: {col} = {float(v[i])!r}; allowed: a finite "
-                              f"value {'>=' if lo else '>'} {lo:g}")
-    for col in ("c_l", "xbar_l_dem"):
-        v = cases[col].to_numpy(float)
-        bad = ~np.isfinite(v) | (v < 0.0) | (v > 1.0)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ConfigError(f"{source}: case {cases['case'].iloc[i]}: {col} = {float(v[i])!r}; allowed: 0 to 1")
+        refuse(~np.isfinite(v) | (v < lo) | ((v == lo) & (lo == 0.0)), col, f"a finite value {'>=' if lo else '>'} {lo:g}")
+    v = cases["c_l"].to_numpy(float)
+    refuse(~np.isfinite(v) | (v < 0.0) | (v > 1.0), "c_l", "0 to 1")
+    x, se = cases["xbar_l_dem"].to_numpy(float), cases["xbar_l_dem_se"].to_numpy(float)
+    refuse(~held & (~np.isfinite(x) | (x < 0.0) | (x > 1.0)), "xbar_l_dem", "0 to 1 for a training case")
+    refuse(held & np.isfinite(x) & ((x < 0.0) | (x > 1.0)), "xbar_l_dem", "0 to 1, or empty for a held-out case")
+    refuse(~held & (~np.isfinite(se) | (se < 0.0)), "xbar_l_dem_se", "a finite value >= 0 for a training case")
+
+
+def _held_out(cases: "pd.DataFrame", held_out_widths: Sequence[float], source: str) -> "np.ndarray":
+    """Mask of the held-out cases; a table whose own roles hold out other cases is refused."""
+    import numpy as np
+
+    widths = cases["width_m"].to_numpy(float)
+    held = np.zeros(len(cases), bool)
+    for w in held_out_widths:
+        hit = np.isclose(widths, float(w), rtol=1e-6, atol=0.0)
+        if not hit.any():
+            raise ConfigError(f"{source}: held-out width {w!r} m: no case has it; allowed: "
+                              f"{', '.join(f'{v:g}' for v in sorted(set(widths)))}")
+        held |= hit
+    if "role" in cases.columns:
+        said = (cases["role"] == "held-out").to_numpy()
+        differ = said != held
+        if differ.any():
+            i = int(np.flatnonzero(differ)[0])
+            own = ", ".join(f"{v:g}" for v in sorted(set(widths[said]))) or "none"
+            raise ConfigError(f"{source}: case {cases['case'].iloc[i]} has role {cases['role'].iloc[i]!r} in the table "
+                              f"but is {'held out' if held[i] else 'a training case'} here; allowed: the table's own "
+                              f"held-out widths ({own} m)")
+    return held
+
+
+def _check_rank(train: "pd.DataFrame", shape: tuple[int, int], source: str) -> None:
+    """Refuse training points that cannot determine a surface of ``shape``."""
+    import numpy as np
+
+    from granmix.model.coefficients import log_basis
+
+    pts = train[["R_d", "R_rho"]].drop_duplicates().to_numpy(float)
+    rank = int(np.linalg.matrix_rank(log_basis(pts[:, 0], pts[:, 1], shape)))
+    if rank < shape[0] * shape[1]:
+        raise ConfigError(f"{source}: the {len(pts)} distinct (R_d, R_rho) points of the training cases determine "
+                          f"{rank} of the {shape[0] * shape[1]} terms of a surface of degree {shape[0] - 1} in ln R_d "
+                          f"and {shape[1] - 1} in ln R_rho; allowed: points that span both ratios (or lower degrees)")
 
 
 def predict_xbar(cases: "pd.DataFrame", coefficients: "CoefficientSet", *, nx: int | None = None,
@@ -187,26 +252,20 @@ def fit_deposits(cases: "pd.DataFrame", start: "CoefficientSet", *, shape: tuple
     import pandas as pd
     from scipy.optimize import least_squares
 
-    cases = cases.reset_index(drop=True)
-    _check_cases(cases, source)
+    cases = _numeric_cases(cases, source)
     I, J = (int(v) for v in shape)
     if I < 1 or J < 1:
         raise ConfigError(f"{source}: surface shape {shape!r}; allowed: at least one power of each ratio (I, J >= 1)")
     if not (np.isfinite(floor) and floor >= 0.0):
         raise ConfigError(f"{source}: floor = {floor!r}; allowed: a finite value >= 0")
-    widths = cases["width_m"].to_numpy(float)
-    held = np.zeros(len(cases), bool)
-    for w in held_out_widths:
-        hit = np.isclose(widths, float(w), rtol=1e-6, atol=0.0)
-        if not hit.any():
-            raise ConfigError(f"{source}: held-out width {w!r} m: no case has it; allowed: "
-                              f"{', '.join(f'{v:g}' for v in sorted(set(widths)))}")
-        held |= hit
+    held = _held_out(cases, held_out_widths, source)
+    _check_values(cases, held, source)
     train = cases[~held]
     k = 2 * I * J
     if len(train) < k + 2:
         raise ConfigError(f"{source}: {len(train)} training cases for {k} coefficients; allowed: at least {k + 2}")
-    sigma = np.sqrt(train["xbar_l_dem_se"].fillna(0.0).to_numpy(float) ** 2 + floor**2)
+    _check_rank(train, (I, J), source)
+    sigma = np.sqrt(train["xbar_l_dem_se"].to_numpy(float) ** 2 + floor**2)
     if not (sigma > 0).all():
         raise ConfigError(f"{source}: a training case has neither an error nor a floor; allowed: floor > 0 "
                           "or every xbar_l_dem_se > 0")
@@ -220,18 +279,19 @@ def fit_deposits(cases: "pd.DataFrame", start: "CoefficientSet", *, shape: tuple
 
     p0 = project_start(start, train, (I, J))
     res = least_squares(residuals, p0, diff_step=1e-3, x_scale="jac")
+    if not res.success:
+        raise ModelError(f"{source}: the deposit fit did not converge ({res.message}, {res.nfev} evaluations)")
     chi2, dof = float(np.sum(res.fun**2)), len(train) - k
     cov = np.linalg.pinv(res.jac.T @ res.jac) * max(1.0, chi2 / dof)
     fitted = polynomial_set(res.x[: k // 2].reshape(I, J), res.x[k // 2:].reshape(I, J))
-    table = pd.DataFrame({c: cases[c] if c in cases else "" for c in ("case", "scene", "R_d", "R_rho", "c_l", "width_m",
-                                                                        "delta_m", "d_s_m", "q_m2_s", "xbar_l_dem",
-                                                                        "xbar_l_dem_se")})
+    kept = [c for c in CASE_COLUMNS if c not in ("role", "xbar_l_start", "xbar_l_fit", "residual", "pull")]
+    table = pd.DataFrame({c: cases[c] if c in cases else "" for c in kept})
     table.insert(1, "role", np.where(held, "held-out", "train"))
     table["xbar_l_start"] = predict_xbar(cases, polynomial_set(p0[: k // 2].reshape(I, J), p0[k // 2:].reshape(I, J)),
                                          nx=nx, nz=nz)
     table["xbar_l_fit"] = predict_xbar(cases, fitted, nx=nx, nz=nz)
     table["residual"] = table["xbar_l_fit"] - table["xbar_l_dem"]
-    table["pull"] = table["residual"] / np.sqrt(table["xbar_l_dem_se"].fillna(0.0) ** 2 + floor**2)
+    table["pull"] = table["residual"] / np.sqrt(table["xbar_l_dem_se"] ** 2 + floor**2)
     return DepositFit(res.x[: k // 2].reshape(I, J), res.x[k // 2:].reshape(I, J), cov, chi2, dof, float(floor),
                       table[list(CASE_COLUMNS)], count[0])
 
@@ -256,14 +316,18 @@ def build_deposit_set(fit: DepositFit, *, name: str, cases_name: str, start_name
                         (float(tr["c_l"].min()), float(tr["c_l"].max())))
     I, J = fit.C_1.shape
     k = I * J
-    held = ", ".join(f"{w:g}" for w in held_out_widths) or "none"
     ho = fit.cases[fit.cases["role"] == "held-out"]
+    held = (f"held-out widths {', '.join(f'{w:g}' for w in held_out_widths)} m: RMS {fit.rms('held-out'):.4f} over "
+            f"{len(ho)} cases" if held_out_widths else "no case held out")
+    measured = int((tr["delta_source"] == "measured").sum()) if "delta_source" in tr else 0
+    corr = fit.covariance[:k, k:] / np.sqrt(np.outer(np.diag(fit.covariance)[:k], np.diag(fit.covariance)[k:]))
     src = relative_to_cwd(cases_name)
     prov = {
         "source": f"granmix heap deposits, {len(tr)} training cases of {src} (widths "
                   f"{', '.join(f'{w:g}' for w in sorted(set(tr['width_m'])))} m)",
         "method": (
-            "The continuum heap model (linear speed profile, each case's measured flowing-layer depth) inverted: "
+            "The continuum heap model (linear speed profile, each case's flowing-layer depth as its validation table "
+            f"records it: measured for {measured} of the {len(tr)} training cases, the model's 5 d_l otherwise) inverted: "
             f"polynomial surfaces of degree {I - 1} in ln R_d and {J - 1} in ln R_rho fitted by nonlinear least squares "
             "so that the model's xbar_l matches the DEM deposits' (granmix calibrate fit-deposits), weights "
             f"1/(se_dem^2 + {fit.floor:g}^2), covariance (J^T J)^-1 scaled by chi2/dof where above 1. An effective law: "
@@ -271,10 +335,13 @@ def build_deposit_set(fit: DepositFit, *, name: str, cases_name: str, start_name
         ),
         "date": date or dt.date.today().isoformat(),
         "engine": "LIGGGHTS-PUBLIC 3.8.0 (Debian package liggghts, Open MPI)",
-        "scene": "granmix heap presets of the training cases (scene column of the cases table)",
+        "scene": "granmix heap presets " + ", ".join(sorted({str(v) for v in tr["scene"] if str(v) not in ("", "nan")}))
+                 + " (the training cases' scene column, with their overrides)",
         "notes": (
             f"Fit: chi2 = {fit.chi2:.1f} over {fit.dof} degrees of freedom, RMS(model - DEM) {fit.rms('train'):.4f} over "
-            f"the {len(tr)} training cases; held-out widths {held} m: RMS {fit.rms('held-out'):.4f} over {len(ho)} cases. "
+            f"the {len(tr)} training cases; {held}. The file keeps the C_1 and C_2 blocks of the covariance; the "
+            f"cross-covariance between them (correlations up to {np.abs(corr).max():.2f} in magnitude) has no place in "
+            "the format, so errors propagated from the blocks alone are not this fit's. "
             f"Regenerate: granmix calibrate fit-deposits {src} -o {name}.yaml --start {start_name}"
             + "".join(f" --hold-out-width {w:g}" for w in held_out_widths)
             + (f" --degree-R-d {I - 1}" if I != 2 else "") + (f" --degree-R-rho {J - 1}" if J != 2 else "")
@@ -288,13 +355,20 @@ def build_deposit_set(fit: DepositFit, *, name: str, cases_name: str, start_name
 
 def deposit_cases(path: str) -> "pd.DataFrame":
     """The DEM side of every case of a ``cases.csv`` (one row per case), with the depth its
-    prediction uses: the measured one, else the model's ``5 d_l`` fallback the table recorded."""
-    import pandas as pd
+    prediction uses (the measured one, else the model's ``5 d_l`` fallback the table recorded).
 
+    A validation table holds one row per case and set; the DEM side must be the same in
+    each of a case's rows.
+    """
     from granmix.core.io import read_csv_table
 
-    table = read_csv_table(path, ("case", "R_d", "R_rho", "c_l", "width_m", "delta_m", "d_s_m", "q_m2_s", "xbar_l_dem",
-                                  "xbar_l_dem_se"), what="validation table", writer="a cases.csv `granmix validate` wrote",
+    cols = ("case", *_NUMERIC)
+    table = read_csv_table(path, cols, what="validation table", writer="a cases.csv `granmix validate` wrote",
                            dtype={"case": str})
-    one = table.drop_duplicates("case", keep="first").reset_index(drop=True)
-    return pd.DataFrame(one)
+    dem = [c for c in cols if c != "case"] + [c for c in ("delta_source", "role") if c in table.columns]
+    for col in dem:
+        n = table.groupby("case")[col].nunique(dropna=False)
+        if (n > 1).any():
+            raise ConfigError(f"{path}: case {n[n > 1].index[0]}: {col} differs between its rows; allowed: one DEM "
+                              "result per case")
+    return table.drop_duplicates("case", keep="first").reset_index(drop=True)
