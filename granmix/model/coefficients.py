@@ -4,9 +4,10 @@ A coefficient set is data with provenance (physics brief §3): it says where it 
 from, how it was made, with which engine and scene, and over which range of
 ``R_d``, ``R_rho`` and ``c_l`` it is valid.  granmix ships sets calibrated from its
 own LIGGGHTS runs (``granmix/data/coefficients/``, docs/calibration.md):
-``granmix-chute-v3``, the default of every command (:data:`DEFAULT_COEFFICIENTS`: of the
-shipped sets it predicts granmix's heap DEM best, docs/validation.md), the chute sets
-``granmix-chute-v1`` and ``granmix-chute-v2`` before it, and ``granmix-heap-v1``,
+``granmix-deposit-v1``, the default of every command (:data:`DEFAULT_COEFFICIENTS`: of the
+shipped sets it predicts granmix's heap DEM best, docs/validation.md), inferred from the
+deposits of granmix's 10 and 20 cm heaps by inverting the continuum model; the chute sets
+``granmix-chute-v1``, ``granmix-chute-v2`` and ``granmix-chute-v3``; and ``granmix-heap-v1``,
 measured in the flowing layer of granmix's heaps.  Any other set, made by calibration or
 supplied by the user, is read from a YAML file in the format documented in
 ``docs/coefficients.md`` and ``workflow/schemas/coefficients.schema.yaml``.
@@ -448,7 +449,7 @@ class CoefficientSet:
 #: Directory of the coefficient sets that ship with granmix.
 SHIPPED_DIR = Path(__file__).resolve().parent.parent / "data" / "coefficients"
 #: The shipped set a command uses when none is named.
-DEFAULT_COEFFICIENTS = "granmix-chute-v3"
+DEFAULT_COEFFICIENTS = "granmix-deposit-v1"
 
 
 def shipped_or_path(value: str | Path) -> Path:

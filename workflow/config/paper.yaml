@@ -4,12 +4,12 @@
 #
 # How the points were chosen. They follow a guide curve and lie densest around it; the
 # guide was set before the full calibration. The set the figures draw the model curve
-# from, granmix-chute-v3 (docs/calibration.md: R_d 1.25 to 3, R_rho 1 to 4, R_rho R_d^3
-# up to 62.5), puts the c_l,eq = 0.1 band at R_rho 2.08, 2.83, 2.93, 2.73, 2.21 and 1.81
-# for R_d = 1.25, 1.5, 1.75, 2, 2.5 and 3 (guide: 1.6, 2, 2.4, 2.8, 3.7 and 4.6): it
-# agrees with the guide near R_d = 2 and falls below it at larger size ratios, where the
-# chute's quadratic form fits worst and the heap DEM does not follow it (docs/validation.md). The points with R_rho = 5, and those beyond R_rho R_d^3 =
-# 62.5, lie outside the set's validity range; their model curve is extrapolated.
+# from, granmix-deposit-v1 (docs/calibration.md: R_d 1.25 to 2.5, R_rho 1 to 4, feeds
+# c_l 0.1 to 0.6), puts the c_l,eq = 0.1 band at R_rho 2.01, 2.30, 2.48, 2.61, 2.77 and
+# 2.87 for R_d = 1.25, 1.5, 1.75, 2, 2.5 and 3 (guide: 1.6, 2, 2.4, 2.8, 3.7 and 4.6): it
+# rises with R_d, as the guide does, more slowly (the DEM crossings of docs/validation.md
+# follow the set). The points with R_d = 3 or R_rho = 5 lie outside the set's validity
+# range; their model curve is extrapolated.
 #
 #   feed c_l = 0.1:  R_rho_guide = 2 (R_d / 1.5)^1.2
 #       It passes through the source study's anchor (R_d = 1.5, c_l = 0.1: rising at
@@ -38,7 +38,7 @@ description: The source study's offset maps, 30 cases at c_l = 0.1 and 32 at c_l
 scene: paper
 ranks: 8
 mpi: mpiexec
-coefficients: granmix-chute-v3
+coefficients: granmix-deposit-v1
 overrides:
   run: {stop_when: {check_interval: 2, z: 2, se_floor: 0.01, confirm: 2}}
 series:

@@ -16,9 +16,10 @@ provenance:
   engine: LIGGGHTS-PUBLIC 3.8.0 (Debian package liggghts, Open MPI)
   scene: granmix heap preset paper with the grid's overrides (workflow/config/heap-calibration.yaml)
   notes: 'Width check at local c_l = 0.1, full-width heap against the fit: (R_d=1.5,
-    R_rho=2): y=0.0249+-0.0246 against 0.0299+-0.0144 (z=-0.2); (R_d=1.5, R_rho=3):
-    y=0.0019+-0.0215 against -0.0117+-0.0180 (z=+0.5). Regenerate: the runs and measure-heap
-    as the header of workflow/config/heap-calibration.yaml gives them (series by series,
+    R_rho=1): y=0.1044+-0.0182 against 0.0590+-0.0151 (z=+1.9); (R_d=1.5, R_rho=2):
+    y=0.0249+-0.0246 against 0.0299+-0.0144 (z=-0.2); (R_d=1.5, R_rho=3): y=0.0019+-0.0215
+    against -0.0117+-0.0180 (z=+0.5). Regenerate: the runs and measure-heap as the
+    header of workflow/config/heap-calibration.yaml gives them (series by series,
     so that a check case another grid shares runs once, in that grid''s results),
     then granmix calibrate fit-heap workflow/config/heap-calibration.yaml granmix/data/coefficients/granmix-heap-v1.bins.csv
     -o granmix-heap-v1.yaml (the fit alone from the committed bins table needs only
@@ -40,10 +41,10 @@ provenance:
     chi2/dof=0.61, 16 bins; (R_d=2.5, R_rho=4): C_1=-0.1163+-0.0427, C_2=0.6233+-0.0822,
     chi2/dof=0.56, 14 bins.'
   validation: 'granmix validate, 2026-12-21. RMS(model - DEM) xbar_l, exponential
-    profile: 0.058 over all heap cases (44, mean difference -0.003); 0.064 over the
-    40 cm cases (12, mean difference -0.013). RMS(model - DEM) xbar_l, linear profile:
-    0.061 over all heap cases (65, mean difference -0.011); 0.066 over the 40 cm cases
-    (15, mean difference -0.015). Crossing density ratio at feed c_l = 0.1 (linear
+    profile: 0.058 over all heap cases (44, mean difference -0.003); 0.062 over the
+    40 cm cases (12, mean difference -0.012). RMS(model - DEM) xbar_l, linear profile:
+    0.060 over all heap cases (65, mean difference -0.011); 0.064 over the 40 cm cases
+    (15, mean difference -0.014). Crossing density ratio at feed c_l = 0.1 (linear
     profile): R_d 1.5 at 10 cm: DEM 2.50 (2.27-2.69), set 2.40; R_d 1.25 at 20 cm:
     DEM 1.98 (1.87-2.14), set 1.85; R_d 1.5 at 20 cm: DEM 2.41 (2.28-2.53), set 2.40;
     R_d 2 at 20 cm: DEM 2.70 (2.57-2.83), set 3.19; R_d 2.5 at 20 cm: DEM 2.65 (2.50-2.79),
