@@ -3,7 +3,7 @@
     .venv/bin/python docs/gallery/make_gallery.py      # from the repository root; a few seconds
 
 Writes ``docs/gallery/*.png`` (100 dpi, 256 colours). The equilibrium map and the predicted offset map
-are the model's own figures (coefficient set ``granmix-chute-v3``, the demo grid's set).
+are the model's own figures (the default coefficient set, the demo grid's, ``granmix-deposit-v1``).
 The measured figures -- offset map, profiles, snapshot -- need DEM runs, which this
 script does not start; it draws them from synthetic data instead, and their titles say
 so: the offsets and profiles are the continuum model's at the demo grid's eight points
@@ -36,7 +36,7 @@ from granmix.core.errors import ValidityRangeWarning  # noqa: E402
 from granmix.figures import plots  # noqa: E402
 from granmix.figures.snapshots import snapshot_figure  # noqa: E402
 from granmix.model import continuum  # noqa: E402
-from granmix.model.coefficients import load_coefficients  # noqa: E402
+from granmix.model.coefficients import DEFAULT_COEFFICIENTS, load_coefficients  # noqa: E402
 from granmix.scenes.layering import load_scene  # noqa: E402
 
 DPI = 100
@@ -73,7 +73,7 @@ def _solve(cs: object, RD: np.ndarray, RR: np.ndarray, L: float, d_s: float) -> 
 
 
 def main() -> None:
-    cs = load_coefficients("granmix-chute-v3")
+    cs = load_coefficients(DEFAULT_COEFFICIENTS)
     scene = load_scene("demo")
     L, d_s = float(scene["geometry"]["width"]), float(scene["species"]["d_s"])
 
