@@ -160,6 +160,8 @@ class CoefficientSet:
             self._poly_cov: tuple[np.ndarray, np.ndarray] | None = (
                 (np.asarray(surface["C_1_cov"], float), np.asarray(surface["C_2_cov"], float))
                 if "C_1_cov" in surface else None)
+            self._poly_cross: np.ndarray | None = (np.asarray(surface["C_12_cov"], float)
+                                                   if "C_12_cov" in surface else None)
 
     # ------------------------------------------------------------------ constructors
 
@@ -221,7 +223,7 @@ class CoefficientSet:
         provenance: Mapping[str, str],
         validity: Validity,
         name: str = "polynomial",
-        covariance: tuple[np.ndarray, np.ndarray] | None = None,
+        covariance: tuple[np.ndarray, ...] | None = None,
     ) -> CoefficientSet:
         """Build a polynomial surface ``sum_ij a_ij (ln R_d)^i (ln R_rho)^j``.
 
@@ -235,14 +237,17 @@ class CoefficientSet:
             Calibrated range.
         name : str
             Label.
-        covariance : (K, K) array_like pair, optional
+        covariance : two or three (K, K) array_like, optional
             The fit's covariance of each surface's coefficients, flattened row-major
-            (``K = I J``; dimensionless squared): :meth:`evaluate_se` needs it.
+            (``K = I J``; dimensionless squared): :meth:`evaluate_se` needs it; a third
+            matrix is the cross-covariance of ``C_1``'s coefficients with ``C_2``'s
+            (:meth:`evaluate_correlation`), when one fit made both.
         """
         surface: dict[str, Any] = {"kind": "polynomial", "C_1": np.atleast_2d(C_1).tolist(),
                                    "C_2": np.atleast_2d(C_2).tolist()}
         if covariance is not None:
-            surface["C_1_cov"], surface["C_2_cov"] = (np.atleast_2d(c).tolist() for c in covariance)
+            for key, c in zip(("C_1_cov", "C_2_cov", "C_12_cov"), covariance):
+                surface[key] = np.atleast_2d(c).tolist()
         doc = {
             "format": FORMAT,
             "name": name,
@@ -380,6 +385,24 @@ class CoefficientSet:
             out.append(np.sqrt(np.maximum(np.einsum("...i,ij,...j->...", phi, cov, phi), 0.0)))
         return out[0], out[1]
 
+    def evaluate_correlation(self, R_d: np.ndarray | float, R_rho: np.ndarray | float) -> np.ndarray:
+        """Correlation of ``C_1`` with ``C_2`` at the given ratios (dimensionless, in [-1, 1]).
+
+        ``phi^T V_12 phi / (se_1 se_2)`` for a set that carries ``C_12_cov``; 0 for a set
+        whose surfaces were fitted apart (no cross-covariance), NaN for one without errors.
+        """
+        Rd, Rr = np.broadcast_arrays(np.asarray(R_d, dtype=float), np.asarray(R_rho, dtype=float))
+        if not self.has_errors:
+            return np.full(Rd.shape, np.nan)
+        if self._poly_cross is None:
+            return np.zeros(Rd.shape)
+        phi_1, phi_2 = (log_basis(Rd, Rr, a.shape) for a in self._poly)
+        cross = np.einsum("...i,ij,...j->...", phi_1, self._poly_cross, phi_2)
+        se_1, se_2 = self.evaluate_se(Rd, Rr)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rho = np.where((se_1 > 0) & (se_2 > 0), cross / (se_1 * se_2), 0.0)
+        return np.asarray(np.clip(rho, -1.0, 1.0))
+
     def shifted(self, dC_1: float = 0.0, dC_2: float = 0.0) -> CoefficientSet:
         """The same polynomial set with ``C_1`` and ``C_2`` raised by constants (dimensionless).
 
@@ -398,7 +421,8 @@ class CoefficientSet:
         a1, a2 = (a.copy() for a in self._poly)
         a1[0, 0] += dC_1
         a2[0, 0] += dC_2
-        out = CoefficientSet.polynomial(a1, a2, self.provenance, self.validity, name=self.name, covariance=self._poly_cov)
+        cov = None if self._poly_cov is None else (*self._poly_cov, *(() if self._poly_cross is None else (self._poly_cross,)))
+        out = CoefficientSet.polynomial(a1, a2, self.provenance, self.validity, name=self.name, covariance=cov)
         out.origin = f"{self.origin} (shifted by dC_1 = {dC_1:g}, dC_2 = {dC_2:g})"
         return out
 
@@ -553,6 +577,9 @@ def _check_covariance(surface: Mapping[str, Any], origin: str) -> None:
     """Raise :class:`ConfigError` unless a polynomial's covariances are both absent, or both square
     ``K x K`` (``K`` its coefficients), symmetric, finite and with a non-negative diagonal."""
     keys = [k for k in ("C_1_cov", "C_2_cov") if k in surface]
+    if "C_12_cov" in surface and len(keys) < 2:
+        raise ConfigError(f"{origin}: surface.C_12_cov is given without surface.C_1_cov and surface.C_2_cov; "
+                          "allowed: the cross-covariance beside both surfaces' covariances")
     if not keys:
         return
     if len(keys) == 1:
@@ -569,6 +596,15 @@ def _check_covariance(surface: Mapping[str, Any], origin: str) -> None:
             raise ConfigError(f"{origin}: surface.{key} must be the {size} x {size} symmetric covariance of "
                               f"surface.{key[:3]}'s coefficients (row-major), finite, with a non-negative diagonal; "
                               f"got shape {cov.shape}")
+    if "C_12_cov" in surface:
+        n1, n2 = (np.atleast_2d(np.asarray(surface[k], float)).size for k in ("C_1", "C_2"))
+        try:
+            cross = np.asarray(surface["C_12_cov"], dtype=float)
+        except ValueError:
+            cross = np.empty((0,))
+        if cross.shape != (n1, n2) or not np.all(np.isfinite(cross)):
+            raise ConfigError(f"{origin}: surface.C_12_cov must be the {n1} x {n2} cross-covariance of surface.C_1's "
+                              f"coefficients (rows) with surface.C_2's (columns), finite; got shape {cross.shape}")
 
 
 def _check_grid(surface: Mapping[str, Any], validity: Validity, origin: str) -> None:

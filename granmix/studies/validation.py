@@ -230,9 +230,11 @@ def _prediction(case: dict[str, Any], cs: "CoefficientSet", kind: str, delta: fl
 
     The error propagates the set's surface errors at the case's ratios
     (:meth:`~granmix.model.coefficients.CoefficientSet.evaluate_se`) by central
-    differences: ``C_1`` and ``C_2`` each moved by one error, the two effects added in
-    quadrature (the two surfaces are fitted apart, so their cross-covariance is not
-    known and is left out). NaN for a set without errors.
+    differences: ``C_1`` and ``C_2`` each moved by one error, the two effects ``d_1``,
+    ``d_2`` combined as ``sqrt(d_1^2 + d_2^2 + 2 rho d_1 d_2)`` with the set's correlation
+    ``rho`` of ``C_1`` with ``C_2`` at the case's ratios
+    (:meth:`~granmix.model.coefficients.CoefficientSet.evaluate_correlation`: 0 for surfaces
+    fitted apart, whose cross-covariance is not known). NaN for a set without errors.
     """
     import numpy as np
 
@@ -252,7 +254,8 @@ def _prediction(case: dict[str, Any], cs: "CoefficientSet", kind: str, delta: fl
         se_1, se_2 = (float(v) for v in cs.evaluate_se(case["R_d"], case["R_rho"]))
         d_1 = 0.5 * (xbar(cs.shifted(dC_1=se_1)) - xbar(cs.shifted(dC_1=-se_1)))
         d_2 = 0.5 * (xbar(cs.shifted(dC_2=se_2)) - xbar(cs.shifted(dC_2=-se_2)))
-        se = float(np.hypot(d_1, d_2))
+        rho = float(cs.evaluate_correlation(case["R_d"], case["R_rho"]))
+        se = float(np.sqrt(max(d_1 * d_1 + d_2 * d_2 + 2.0 * rho * d_1 * d_2, 0.0)))
     return model, se, float("nan") if profile.decay is None else profile.decay
 
 

@@ -225,6 +225,41 @@ def test_a_set_without_errors_says_so_and_a_grid_set_cannot_be_shifted():
         grid.shifted(dC_1=0.1)
 
 
+def test_a_cross_covariance_gives_the_closed_form_correlation_and_survives_save_and_shift(tmp_path):
+    # C_1 = a00 + a01 ln R_rho (V_1), C_2 = b00 (V_2 = w), cross X = [[x0], [x1]]:
+    # cov(C_1, C_2) = x0 + x1 ln R_rho
+    v1 = np.array([[4e-4, -1e-4], [-1e-4, 9e-4]])
+    v2 = np.array([[2.5e-3]])
+    x = np.array([[-6e-4], [3e-4]])
+    cs = CoefficientSet.polynomial([[0.1, -0.2]], [[0.3]], PROV, Validity((1.0, 3.0), (0.5, 5.0), (0.0, 1.0)),
+                                   covariance=(v1, v2, x))
+    rr = np.array([0.5, 1.0, 3.0])
+    se1, se2 = cs.evaluate_se(1.7, rr)
+    want = (-6e-4 + 3e-4 * np.log(rr)) / (se1 * se2)
+    np.testing.assert_allclose(cs.evaluate_correlation(1.7, rr), want, rtol=1e-12)
+    assert np.all(np.abs(want) < 1) and np.ptp(want) > 0.1
+    back = load_coefficients(save_coefficients(cs, tmp_path / "c.yaml"))
+    np.testing.assert_allclose(back.evaluate_correlation(1.7, rr), want, rtol=1e-12)
+    np.testing.assert_allclose(cs.shifted(dC_1=0.01).evaluate_correlation(1.7, rr), want, rtol=1e-12)
+    apart = CoefficientSet.polynomial([[0.1, -0.2]], [[0.3]], PROV, Validity((1.0, 3.0), (0.5, 5.0), (0.0, 1.0)),
+                                      covariance=(v1, v2))
+    np.testing.assert_allclose(apart.evaluate_correlation(1.7, rr), 0.0)  # fitted apart: independent
+    assert np.all(np.isnan(polynomial_set().evaluate_correlation(1.7, rr)))  # no errors at all
+
+
+@pytest.mark.parametrize("extra, message", [
+    ({"C_12_cov": [[1e-5], [1e-5]]}, r"surface.C_12_cov is given without surface.C_1_cov and surface.C_2_cov"),
+    ({"C_1_cov": [[1e-4, 0.0], [0.0, 1e-4]], "C_2_cov": [[1e-4]], "C_12_cov": [[1e-5, 1e-5]]},
+     r"surface.C_12_cov must be the 2 x 1 cross-covariance .* got shape \(1, 2\)"),
+])
+def test_a_malformed_cross_covariance_is_refused(extra, message):
+    doc = {"format": "granmix-coefficients/1", "name": "x", "provenance": dict(PROV),
+           "validity": {"R_d": [1.0, 3.0], "R_rho": [0.5, 5.0], "c_l": [0.0, 1.0]},
+           "surface": {"kind": "polynomial", "C_1": [[0.1, -0.2]], "C_2": [[0.3]], **extra}}
+    with pytest.raises(ConfigError, match=message):
+        CoefficientSet.from_dict(doc, origin="c.yaml")
+
+
 @pytest.mark.parametrize("cov_1, cov_2, message", [
     ([[1e-4]], [[1e-4]], r"surface.C_1_cov must be the 2 x 2 symmetric covariance of surface.C_1's coefficients"),
     ([[1e-4, 0.0], [1e-5, 1e-4]], [[1e-4]], r"surface.C_1_cov must be the 2 x 2 symmetric"),

@@ -173,6 +173,13 @@ def test_the_models_error_is_its_coefficients_errors_carried_through(tmp_path: P
     assert row["xbar_l_model_se"] == pytest.approx(float(np.hypot(d_1, d_2)), rel=1e-9)
     assert 0.005 < row["xbar_l_model_se"] < 0.05  # 0.01 in C_1 is worth about 0.02 in xbar_l here
     assert np.isnan(plain["xbar_l_model_se"]) and plain["xbar_l_model"] == pytest.approx(row["xbar_l_model"])
+    # one fit made both surfaces: their correlation rho enters as 2 rho d_1 d_2
+    for rho in (-0.9, 0.6):
+        tied = CoefficientSet.polynomial([[-0.02]], [[0.15]], prov, cs.validity, name=f"tied{rho}",
+                                         covariance=(np.array([[1e-4]]), np.array([[4e-4]]),
+                                                     np.array([[rho * 0.01 * 0.02]])))
+        got = validate_runs([run], [tied]).iloc[0]["xbar_l_model_se"]
+        assert got == pytest.approx(float(np.sqrt(d_1**2 + d_2**2 + 2 * rho * d_1 * d_2)), rel=1e-9)
     shipped = validate_runs([run], ["granmix-chute-v2"]).iloc[0]
     assert shipped["xbar_l_model_se"] > 0  # the shipped set carries its covariance
     assert load_coefficients("granmix-chute-v2").has_errors

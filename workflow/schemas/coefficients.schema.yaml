@@ -143,3 +143,10 @@ properties:
             description: Optional covariance of C_2's coefficients, as C_1_cov.
             type: array
             items: {type: array, items: {type: number}}
+          C_12_cov:
+            description: >-
+              Optional cross-covariance of C_1's coefficients (rows) with C_2's (columns), K x K, when
+              one fit made both surfaces (granmix calibrate fit-deposits); needs C_1_cov and C_2_cov.
+              Without it the two surfaces' errors are taken as independent.
+            type: array
+            items: {type: array, items: {type: number}}

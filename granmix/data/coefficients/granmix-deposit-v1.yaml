@@ -16,12 +16,11 @@ provenance:
   scene: granmix heap presets demo, demo-x2, paper (the training cases' scene column,
     with their overrides)
   notes: 'Fit: chi2 = 175.2 over 42 degrees of freedom, RMS(model - DEM) 0.0285 over
-    the 50 training cases; held-out widths 0.4 m: RMS 0.0310 over 15 cases. The file
-    keeps the C_1 and C_2 blocks of the covariance; the cross-covariance between them
-    (correlations up to 0.76 in magnitude) has no place in the format, so errors propagated
-    from the blocks alone are not this fit''s. Regenerate: granmix calibrate fit-deposits
-    granmix/data/coefficients/granmix-deposit-v1.cases.csv -o granmix-deposit-v1.yaml
-    --start granmix-heap-v1 --hold-out-width 0.4.'
+    the 50 training cases; held-out widths 0.4 m: RMS 0.0328 over 15 cases. The covariance
+    is kept whole: both surfaces'' blocks and their cross-covariance (C_12_cov; correlations
+    of C_1''s with C_2''s coefficients up to 0.76 in magnitude). Regenerate: granmix
+    calibrate fit-deposits granmix/data/coefficients/granmix-deposit-v1.cases.csv
+    -o granmix-deposit-v1.yaml --start granmix-heap-v1 --hold-out-width 0.4.'
   validation: 'granmix validate, 2026-12-21. RMS(model - DEM) xbar_l, exponential
     profile: 0.029 over all heap cases (44, mean difference -0.007); 0.026 over the
     40 cm cases (12, mean difference -0.023). RMS(model - DEM) xbar_l, linear profile:
@@ -90,3 +89,20 @@ surface:
     - -0.03382065929592612
     - -0.06697745460025929
     - 0.08442483549403125
+  C_12_cov:
+  - - -0.003115435672727485
+    - 0.0028387475698760443
+    - 0.006074815484931728
+    - -0.005507316389497936
+  - - 0.0028452296290808693
+    - -0.003684822355172771
+    - -0.005510000629377767
+    - 0.0069044890956487925
+  - - 0.0060813614566759145
+    - -0.005507271467553686
+    - -0.014959320518670972
+    - 0.013557367224151485
+  - - -0.005526578109204062
+    - 0.006909365992641813
+    - 0.013580995464682982
+    - -0.016521232832730836

@@ -194,7 +194,7 @@ def predict_xbar(cases: "pd.DataFrame", coefficients: "CoefficientSet", *, nx: i
 
 def polynomial_set(C_1: "np.ndarray", C_2: "np.ndarray", *, name: str = "deposit-fit",
                    provenance: Mapping[str, str] | None = None, validity: Any = None,
-                   covariance: tuple["np.ndarray", "np.ndarray"] | None = None) -> "CoefficientSet":
+                   covariance: tuple["np.ndarray", ...] | None = None) -> "CoefficientSet":
     """A polynomial :class:`~granmix.model.coefficients.CoefficientSet` of two coefficient matrices."""
     from granmix.model.coefficients import CoefficientSet, Validity
 
@@ -300,9 +300,8 @@ def build_deposit_set(fit: DepositFit, *, name: str, cases_name: str, start_name
                       date: str | None = None) -> "CoefficientSet":
     """The deposit-inferred coefficient set, with its provenance and validity.
 
-    Validity: the training cases' ``R_d``, ``R_rho`` and feed ``c_l`` spans. The
-    covariance blocks of ``C_1`` and ``C_2`` are kept (the file format holds no
-    cross-covariance between the two surfaces).
+    Validity: the training cases' ``R_d``, ``R_rho`` and feed ``c_l`` spans. The whole
+    covariance is kept: the blocks of ``C_1`` and ``C_2`` and their cross-covariance.
     """
     import datetime as dt
 
@@ -339,18 +338,18 @@ def build_deposit_set(fit: DepositFit, *, name: str, cases_name: str, start_name
                  + " (the training cases' scene column, with their overrides)",
         "notes": (
             f"Fit: chi2 = {fit.chi2:.1f} over {fit.dof} degrees of freedom, RMS(model - DEM) {fit.rms('train'):.4f} over "
-            f"the {len(tr)} training cases; {held}. The file keeps the C_1 and C_2 blocks of the covariance; the "
-            f"cross-covariance between them (correlations up to {np.abs(corr).max():.2f} in magnitude) has no place in "
-            "the format, so errors propagated from the blocks alone are not this fit's. "
+            f"the {len(tr)} training cases; {held}. The covariance is kept whole: both surfaces' blocks and their "
+            f"cross-covariance (C_12_cov; correlations of C_1's with C_2's coefficients up to {np.abs(corr).max():.2f} "
+            "in magnitude). "
             f"Regenerate: granmix calibrate fit-deposits {src} -o {name}.yaml --start {start_name}"
             + "".join(f" --hold-out-width {w:g}" for w in held_out_widths)
             + (f" --degree-R-d {I - 1}" if I != 2 else "") + (f" --degree-R-rho {J - 1}" if J != 2 else "")
             + (f" --floor {fit.floor:g}" if fit.floor != DEFAULT_FLOOR else "") + "."
         ),
     }
-    cov = (fit.covariance[:k, :k], fit.covariance[k:, k:])
+    cov = (fit.covariance[:k, :k], fit.covariance[k:, k:], fit.covariance[:k, k:])
     return polynomial_set(fit.C_1, fit.C_2, name=name, provenance=prov, validity=validity,
-                          covariance=tuple(np.asarray(c) for c in cov))  # type: ignore[arg-type]
+                          covariance=tuple(np.asarray(c) for c in cov))
 
 
 def deposit_cases(path: str) -> "pd.DataFrame":
