@@ -202,6 +202,21 @@ def layer_bins(case: str, R_rho: float, C_1: float, C_2: float, c_values: np.nda
     return pd.DataFrame(rows, columns=list(HEAP_TABLE_COLUMNS))
 
 
+def test_an_own_layer_fit_carries_the_correlation_of_its_two_coefficients() -> None:
+    """C_1 and C_2 come from one fit of (1 - c)(C_1 + C_2 c): over c_l 0.03-0.3 their
+    estimates are strongly anticorrelated, and the set says by how much."""
+    from granmix.studies.calibration.fit import fit_point
+    from granmix.studies.calibration.heap import own_fit_sets
+
+    c = np.linspace(0.03, 0.3, 16)
+    bins = layer_bins("aa", 1.0, 0.14, -0.2, c, noise=0.004, rng=np.random.default_rng(7))
+    cs = own_fit_sets(bins, x_min_m=0.0)["aa"]
+    f = fit_point(bins["c_l"].to_numpy(), bins["y"].to_numpy(), bins["y_se"].to_numpy(), bins["c_l_se"].to_numpy())
+    rho = float(cs.evaluate_correlation(1.5, 1.0))
+    assert rho == pytest.approx(f.cov[0, 1] / np.sqrt(f.cov[0, 0] * f.cov[1, 1]), rel=1e-9)
+    assert -1.0 < rho < -0.8
+
+
 def test_a_cases_own_layer_fit_predicts_it_and_no_segregation_leaves_the_deposit_mixed(tmp_path: Path, capsys) -> None:
     from granmix.cli import main
     from granmix.model import continuum

@@ -33,7 +33,7 @@ provenance:
     (R_d=2, R_rho=2): C_1=0.0410+-0.0253, C_2=0.2657+-0.0515, chi2/dof=4.86; (R_d=2,
     R_rho=3): C_1=-0.0986+-0.0268, C_2=0.4808+-0.0581, chi2/dof=4.47; (R_d=2, R_rho=4):
     C_1=-0.1310+-0.0206, C_2=0.4868+-0.0446, chi2/dof=3.09.'
-  validation: 'granmix validate, 2026-12-21. RMS(model - DEM) xbar_l, exponential
+  validation: 'granmix validate, 2026-12-22. RMS(model - DEM) xbar_l, exponential
     profile: 0.052 over all heap cases (44, mean difference -0.006); 0.059 over the
     40 cm cases (12, mean difference +0.010). RMS(model - DEM) xbar_l, linear profile:
     0.051 over all heap cases (65, mean difference -0.009); 0.055 over the 40 cm cases

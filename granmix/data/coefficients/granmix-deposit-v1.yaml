@@ -11,7 +11,7 @@ provenance:
     + 0.01^2), covariance (J^T J)^-1 scaled by chi2/dof where above 1. An effective
     law: the segregation flux a continuum heap needs to build the DEM deposits, not
     a measured segregation velocity.'
-  date: '2026-12-21'
+  date: '2026-12-22'
   engine: LIGGGHTS-PUBLIC 3.8.0 (Debian package liggghts, Open MPI)
   scene: granmix heap presets demo, demo-x2, paper (the training cases' scene column,
     with their overrides)
@@ -21,7 +21,7 @@ provenance:
     of C_1''s with C_2''s coefficients up to 0.76 in magnitude). Regenerate: granmix
     calibrate fit-deposits granmix/data/coefficients/granmix-deposit-v1.cases.csv
     -o granmix-deposit-v1.yaml --start granmix-heap-v1 --hold-out-width 0.4.'
-  validation: 'granmix validate, 2026-12-21. RMS(model - DEM) xbar_l, exponential
+  validation: 'granmix validate, 2026-12-22. RMS(model - DEM) xbar_l, exponential
     profile: 0.029 over all heap cases (44, mean difference -0.007); 0.026 over the
     40 cm cases (12, mean difference -0.023). RMS(model - DEM) xbar_l, linear profile:
     0.030 over all heap cases (65, mean difference -0.005); 0.033 over the 40 cm cases

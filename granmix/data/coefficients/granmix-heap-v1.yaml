@@ -12,7 +12,7 @@ provenance:
     to (1 - c_l)(C_1 + C_2 c_l) by weighted linear least squares, errors scaled by
     sqrt(chi2/dof) where above 1, diffusion part added back. Surfaces: weighted polynomials
     of degree 1 in ln R_d and 1 in ln R_rho.'
-  date: '2026-12-21'
+  date: '2026-12-22'
   engine: LIGGGHTS-PUBLIC 3.8.0 (Debian package liggghts, Open MPI)
   scene: granmix heap preset paper with the grid's overrides (workflow/config/heap-calibration.yaml)
   notes: 'Width check at local c_l = 0.1, full-width heap against the fit: (R_d=1.5,
@@ -40,7 +40,7 @@ provenance:
     chi2/dof=1.49, 19 bins; (R_d=2.5, R_rho=3): C_1=-0.0532+-0.0399, C_2=0.6028+-0.1195,
     chi2/dof=0.61, 16 bins; (R_d=2.5, R_rho=4): C_1=-0.1163+-0.0427, C_2=0.6233+-0.0822,
     chi2/dof=0.56, 14 bins.'
-  validation: 'granmix validate, 2026-12-21. RMS(model - DEM) xbar_l, exponential
+  validation: 'granmix validate, 2026-12-22. RMS(model - DEM) xbar_l, exponential
     profile: 0.058 over all heap cases (44, mean difference -0.003); 0.062 over the
     40 cm cases (12, mean difference -0.012). RMS(model - DEM) xbar_l, linear profile:
     0.060 over all heap cases (65, mean difference -0.011); 0.064 over the 40 cm cases

@@ -171,8 +171,8 @@ def own_fit_sets(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = 
     selects them (the calibration schema's ``analysis`` defaults unless ``analysis`` says
     otherwise) and fitted to ``(1 - c_l)(C_1 + C_2 c_l)`` as one calibration point is
     (:func:`~granmix.studies.calibration.fit.fit_point`, ``c_l`` errors carried). The set
-    is a degree-0 polynomial named :data:`OWN_FIT` whose covariance is the fit's
-    (scaled by ``sqrt(chi2/dof)`` where above 1), valid at the case's own ``R_d`` and
+    is a degree-0 polynomial named :data:`OWN_FIT` whose covariance is the fit's, the
+    cross term of ``C_1`` with ``C_2`` included (scaled by ``sqrt(chi2/dof)`` where above 1), valid at the case's own ``R_d`` and
     ``R_rho`` over its fitted bins' ``c_l``. With it the continuum model predicts a heap
     from what its own layer measured: a miss then lies in the model's picture of the
     heap (depth, profile, feed zone), not in coefficients carried over from elsewhere.
@@ -212,7 +212,8 @@ def own_fit_sets(table: "pd.DataFrame", *, analysis: Mapping[str, Any] | None = 
                 "date": dt.date.today().isoformat(), "engine": "the run's", "scene": f"the heap run of case {case}"}
         validity = Validity((R_d, R_d), (R_rho, R_rho), (float(f.c_range[0]), float(f.c_range[1])))
         out[case] = CoefficientSet.polynomial([[f.C_1]], [[f.C_2]], prov, validity, name=OWN_FIT,
-                                              covariance=(np.array([[f.C_1_se**2]]), np.array([[f.C_2_se**2]])))
+                                              covariance=(np.array([[f.C_1_se**2]]), np.array([[f.C_2_se**2]]),
+                                                          np.array([[f.cov[0, 1] * f.scale**2]])))
     return out
 
 
