@@ -240,7 +240,6 @@ def _fit_heap(args: argparse.Namespace) -> int:
 
 
 def _fit_deposits(args: argparse.Namespace) -> int:
-    from granmix.core.io import make_dirs
     from granmix.model.coefficients import load_coefficients, save_coefficients, shipped_or_path
     from granmix.studies.calibration.deposits import build_deposit_set, deposit_cases, fit_deposits
     from granmix.studies.calibration.runs import write_table
@@ -268,8 +267,6 @@ def _fit_deposits(args: argparse.Namespace) -> int:
     cset = build_deposit_set(fit, name=name, cases_name=args.cases_out or args.cases, start_name=args.start,
                              held_out_widths=held, date=args.date)
     save_coefficients(cset, args.output)
-    if args.report:
-        write_table(fit.cases, make_dirs(args.report) / "cases.csv")
     print(f"fit-deposits: {len(fit.cases)} cases, chi2 {fit.chi2:.1f} over {fit.dof} dof, {fit.evaluations} solves; "
           f"RMS(model - DEM) train {fit.rms('train'):.4f}, held out {fit.rms('held-out'):.4f}; wrote {args.output}")
     return 0
@@ -295,7 +292,6 @@ def _register_fit_deposits(sub: Any) -> None:
     q.add_argument("--cases-out", metavar="CSV", default=None,
                    help="write the cases used, with their roles and both predictions; the set's provenance then "
                         "names this file (an input of this command)")
-    q.add_argument("--report", metavar="DIR", default=None, help="also write DIR/cases.csv (the per-case table)")
     q.add_argument("--date", default=None, help="provenance date (default: today)")
     q.set_defaults(func=_fit_deposits)
 

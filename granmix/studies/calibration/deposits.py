@@ -179,15 +179,13 @@ def predict_xbar(cases: "pd.DataFrame", coefficients: "CoefficientSet", *, nx: i
 
     from granmix.model import continuum
 
-    from granmix.model.continuum import DEFAULT_NX, DEFAULT_NZ
-
     out = np.full(len(cases), np.nan)
     for (L, d_s, q), g in cases.groupby(["width_m", "d_s_m", "q_m2_s"], sort=False):
         pos = cases.index.get_indexer(g.index)
         sol = continuum.solve_heap(g["R_d"].to_numpy(float), g["R_rho"].to_numpy(float), g["c_l"].to_numpy(float),
                                    coefficients, L=float(L), delta=g["delta_m"].to_numpy(float), d_s=float(d_s),
-                                   q=float(q), warn=False, nx=DEFAULT_NX if nx is None else nx,
-                                   nz=DEFAULT_NZ if nz is None else nz)
+                                   q=float(q), warn=False, nx=continuum.DEFAULT_NX if nx is None else nx,
+                                   nz=continuum.DEFAULT_NZ if nz is None else nz)
         out[pos] = 0.5 + sol.offset
     return out
 
