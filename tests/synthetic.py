@@ -120,6 +120,7 @@ class LayerFrame:
     vz: np.ndarray
     is_large: np.ndarray
     diameter: np.ndarray
+    ids: np.ndarray | None = None  # particle ids; None: 1..N in the order given
 
     @property
     def volume(self) -> np.ndarray:
@@ -211,6 +212,68 @@ def balanced_layer_frames(n_frames: int = 40, n_particles: int = 6000, c_l: floa
     return frames
 
 
+def growing_heap_frames(n_frames: int = 24, n_layer: int = 6000, c_upper: float = 0.4, c_lower: float = 0.2,
+                        c_deposit: float = 0.2, lower: float = 0.006, depth: float = 0.02, length: float = 0.1,
+                        frame_dt: float = 0.05, rise: float = 0.02, speed: float = 0.05, shear_rate: float = 10.0,
+                        angle_deg: float = 25.0, a: float = 0.05, noise: float = 0.005, d_s: float = D_SMALL,
+                        d_l: float = D_LARGE, seed: int = 0) -> list[LayerFrame]:
+    """Frames of a heap whose flowing layer lays down a bed of a chosen concentration.
+
+    The surface ``z_s = a + rise t - tan(angle) x`` rises at ``rise`` (m/s) while a layer
+    of normal depth ``depth`` (m) flows on it at ``u = speed + shear_rate (n + depth)``
+    (m/s, every particle above the threshold speed), its centres uniform in ``[-depth, -r_l]``
+    normal to the surface. Its large volume fraction is ``c_lower`` in the lowest ``lower``
+    (m) and ``c_upper`` above. Layer particles have new ids in every frame, so none is ever
+    deposited. Below it the bed grows with the surface at the layer's volume per area: a
+    particle laid down at ``t_i`` sits at rest from then on, just below the layer's bottom of
+    that moment, a large one with volume fraction ``c_deposit``. So a measurement of the
+    bed's uptake finds the deposit's concentration ``c_deposit`` and the layer's bottom's
+    ``c_lower`` (for a bottom band thinner than ``lower``), and the layer's flux
+    concentration ``int c u dn / int u dn`` over the layer.
+    """
+    rng = np.random.default_rng(seed)
+    v_s, v_l = sphere_volume(d_s), sphere_volume(d_l)
+    b = -np.tan(np.radians(angle_deg))
+    g = np.hypot(1.0, b)
+    r_l = d_l / 2
+
+    def species(c: np.ndarray | float, n: int) -> np.ndarray:
+        p_large = (np.asarray(c) / v_l) / (np.asarray(c) / v_l + (1 - np.asarray(c)) / v_s)
+        return rng.random(n) < p_large
+
+    def mean_volume(c: float) -> float:
+        p = (c / v_l) / (c / v_l + (1 - c) / v_s)
+        return p * v_l + (1 - p) * v_s
+
+    c_mean = (c_lower * lower + c_upper * (depth - r_l - lower)) / (depth - r_l)
+    per_area = n_layer * mean_volume(c_mean) / (length * g * (depth - r_l))  # m^3 per m^2 of the x-z plane
+    t_total = n_frames * frame_dt
+    n_dep = int(round(per_area * length * rise * t_total / mean_volume(c_deposit)))
+    t_dep = np.sort(rng.random(n_dep)) * t_total
+    dep_large = species(c_deposit, n_dep)
+    x_dep = rng.random(n_dep) * length
+    # just below the layer's bottom at t_i: normal position -depth, then fixed in space
+    z_dep = a + rise * t_dep + b * x_dep - depth * g - 1e-4 * rng.random(n_dep)
+    frames = []
+    for k in range(1, n_frames + 1):
+        t = k * frame_dt
+        s = rng.random(n_layer) * length * g
+        n = -r_l - rng.random(n_layer) * (depth - r_l)
+        is_large = species(np.where(n < -depth + lower, c_lower, c_upper), n_layer)
+        u = speed + shear_rate * (n + depth) + noise * rng.standard_normal(n_layer)
+        w = noise * rng.standard_normal(n_layer)
+        x = (s - b * n) / g
+        z = a + rise * t + (b * s + n) / g
+        there = t_dep <= t
+        nd = int(there.sum())
+        ids = np.r_[n_dep + 1 + (k - 1) * n_layer + np.arange(n_layer), 1 + np.flatnonzero(there)]
+        large = np.r_[is_large, dep_large[there]]
+        frames.append(LayerFrame(x=np.r_[x, x_dep[there]], z=np.r_[z, z_dep[there]],
+                                 vx=np.r_[(u - b * w) / g, np.full(nd, 1e-5)], vz=np.r_[(b * u + w) / g, np.zeros(nd)],
+                                 is_large=large, diameter=np.where(large, d_l, d_s), ids=ids))
+    return frames
+
+
 # --------------------------------------------------------------------------- run directories
 
 
@@ -265,7 +328,7 @@ def write_layer_run(run_dir: Path, frames: list[LayerFrame], *, c_feed: float, g
         n = f.x.size
         cols = {"x": f.x, "y": np.full(n, gap / 2), "z": f.z, "vx": f.vx, "vz": f.vz}
         with open(run_dir / "post" / f"dump.{k * every}.liggghts", "w") as fh:
-            write_frame(fh, k * every, np.arange(1, n + 1), np.where(f.is_large, 2, 1), cols,
+            write_frame(fh, k * every, np.arange(1, n + 1) if f.ids is None else f.ids, np.where(f.is_large, 2, 1), cols,
                         box=(-0.01, length + 0.01, 0.0, gap, -0.05, 0.1))
     (run_dir / "run.json").write_text(json.dumps({"wall_time_s": 1.0, "ranks": 1, "steps": every * len(frames)}))
     return run_dir

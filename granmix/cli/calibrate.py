@@ -142,6 +142,36 @@ def _balance_heap(args: argparse.Namespace) -> int:
     return 0
 
 
+def _uptake_heap(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from granmix.core.errors import ConfigError
+    from granmix.core.io import keep_previous_cases
+    from granmix.measure.heap_uptake import UPTAKE_COLUMNS, deposit_uptake
+    from granmix.studies.calibration.runs import write_table
+
+    if not args.run_dirs and not args.previous:
+        raise ConfigError("calibrate uptake-heap: nothing to measure; give finished heap run directories "
+                          "and/or --previous UPTAKE_CSV")
+    tables = [deposit_uptake(d, t_start=args.t_start, along_bins=args.along_bins, band=args.band)
+              for d in args.run_dirs]
+    table = pd.concat(tables, ignore_index=True) if tables else None
+    if args.previous:
+        table = keep_previous_cases(table, args.previous, UPTAKE_COLUMNS, what="earlier deposit uptake table",
+                                    writer="a table `granmix calibrate uptake-heap` wrote")
+    assert table is not None
+    write_table(table, args.output)
+    for t in tables:
+        r = t.iloc[0]
+        cells = ", ".join(f"{d:+.3f} +- {e:.3f}" for d, e in zip(t["diff"], t["diff_se"]))
+        print(f"{r['case']} (R_d {r['R_d']:g}, R_rho {r['R_rho']:g}, feed {r['c_l0']:g}): deposit minus layer "
+              f"bottom, feed to end wall: {cells}; deposit minus layer mean: "
+              + ", ".join(f"{d:+.3f}" for d in t["c_deposit"] - t["c_layer"]))
+    print(f"{args.output}: {table['case'].nunique()} run(s), {len(table)} along bins"
+          + (f", {len(tables)} run(s) measured now" if args.previous else ""))
+    return 0
+
+
 def _analyse(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     import pandas as pd
 
@@ -316,6 +346,20 @@ def _register_balance_heap(sub: Any) -> None:
     q.add_argument("--min-shear-rate", type=float, default=0.2, metavar="F",
                    help="the summary's bins: shear rate at least F times the largest (default 0.2)")
     q.set_defaults(func=_balance_heap)
+
+    q = sub.add_parser("uptake-heap", help="what the bed of finished heap runs takes from the flowing layer: the "
+                                           "deposit's large concentration per along bin against the layer's at its "
+                                           "bottom and its flux mean (docs/validation.md)")
+    q.add_argument("run_dirs", nargs="*", metavar="RUN_DIR", help="finished heap run directories")
+    q.add_argument("-o", "--output", required=True, help="CSV table to write, one row per run and along bin")
+    q.add_argument("--previous", metavar="UPTAKE_CSV", default=None,
+                   help="an earlier table of this command: its runs not measured now keep their rows")
+    q.add_argument("--t-start", type=float, default=None, metavar="S",
+                   help="measure from this simulated time (s); default: each run's steady start")
+    q.add_argument("--along-bins", type=int, default=4, help="bins along the heap length (default 4)")
+    q.add_argument("--band", type=float, default=0.5, metavar="D_L",
+                   help="thickness of the layer's bottom band normal to the surface, in large diameters (default 0.5)")
+    q.set_defaults(func=_uptake_heap)
 
 
 def register(subparsers: Any) -> None:
