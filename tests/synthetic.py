@@ -227,9 +227,10 @@ def growing_heap_frames(n_frames: int = 24, n_layer: int = 6000, c_upper: float 
     deposited. Below it the bed grows with the surface at the layer's volume per area: a
     particle laid down at ``t_i`` sits at rest from then on, just below the layer's bottom of
     that moment, a large one with volume fraction ``c_deposit``. So a measurement of the
-    bed's uptake finds the deposit's concentration ``c_deposit`` and the layer's bottom's
-    ``c_lower`` (for a bottom band thinner than ``lower``), and the layer's flux
-    concentration ``int c u dn / int u dn`` over the layer.
+    bed's uptake finds the deposit's concentration ``c_deposit``, the layer's bottom's
+    ``c_lower`` for a bottom band that stays within ``lower`` of the bottom, and the
+    layer's flux concentration ``int c V u dn / int V u dn`` over the centres' band
+    (``V(n)`` the mean particle volume at ``n``: centres are uniform by count).
     """
     rng = np.random.default_rng(seed)
     v_s, v_l = sphere_volume(d_s), sphere_volume(d_l)

@@ -153,7 +153,7 @@ def _uptake_heap(args: argparse.Namespace) -> int:
     if not args.run_dirs and not args.previous:
         raise ConfigError("calibrate uptake-heap: nothing to measure; give finished heap run directories "
                           "and/or --previous UPTAKE_CSV")
-    tables = [deposit_uptake(d, t_start=args.t_start, along_bins=args.along_bins, band=args.band)
+    tables = [deposit_uptake(d, t_start=args.t_start, t_end=args.t_end, along_bins=args.along_bins, band=args.band)
               for d in args.run_dirs]
     table = pd.concat(tables, ignore_index=True) if tables else None
     if args.previous:
@@ -356,6 +356,8 @@ def _register_balance_heap(sub: Any) -> None:
                    help="an earlier table of this command: its runs not measured now keep their rows")
     q.add_argument("--t-start", type=float, default=None, metavar="S",
                    help="measure from this simulated time (s); default: each run's steady start")
+    q.add_argument("--t-end", type=float, default=None, metavar="S",
+                   help="measure up to this simulated time (s); default: each run's last frame")
     q.add_argument("--along-bins", type=int, default=4, help="bins along the heap length (default 4)")
     q.add_argument("--band", type=float, default=0.5, metavar="D_L",
                    help="thickness of the layer's bottom band normal to the surface, in large diameters (default 0.5)")

@@ -90,7 +90,7 @@ SUMMARY_COLUMNS: tuple[str, ...] = ("case", "R_d", "R_rho", "c_l0", "t_lo", "t_h
 #: surface must hold their flux.
 CAP_D_L: float = 3.0
 #: ``f`` of the speed threshold ``f sqrt(g d_s)`` of the frame pass (the heap table's).
-_THRESHOLD_FACTOR = 0.1
+_THRESHOLD_FACTOR = heap_layer.DEFAULT_THRESHOLD_FACTOR
 
 
 def _feed_length(run_dir: Path) -> float:

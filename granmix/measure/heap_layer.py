@@ -79,6 +79,8 @@ MIN_BLOCKS: int = 3
 PRESSURE_SOLID_FRACTION: float = 0.6
 #: Streamwise bins of the free surface and the flowing-layer depth (as ``granmix analyse``).
 SURFACE_BINS: int = 20
+#: ``f`` of the speed threshold ``v_th = f sqrt(g d_s)`` that separates flowing from slow particles.
+DEFAULT_THRESHOLD_FACTOR: float = 0.1
 #: Tolerance on frame times, s.
 _T_EPS = 1e-9
 
@@ -98,17 +100,25 @@ def _check_parameters(run_dir: Path, t_start: float | None, t_end: float | None,
                       along_bins: int, normal_bins: int, threshold_factor: float) -> None:
     """Refuse parameters out of range before any frame is read."""
     checks = [
-        (isinstance(along_bins, int) and along_bins >= 1, f"along_bins = {along_bins!r}: allowed an integer >= 1"),
-        (isinstance(normal_bins, int) and normal_bins >= 2,
+        (isinstance(along_bins, int) and not isinstance(along_bins, bool) and along_bins >= 1,
+         f"along_bins = {along_bins!r}: allowed an integer >= 1"),
+        (isinstance(normal_bins, int) and not isinstance(normal_bins, bool) and normal_bins >= 2,
          f"normal_bins = {normal_bins!r}: allowed an integer >= 2 (the shear rate needs neighbouring bins)"),
         (threshold_factor > 0, f"threshold_factor = {threshold_factor}: allowed > 0 (v_th = f sqrt(g d_s))"),
         (block is None or block > 0, f"block = {block} s: allowed > 0 s, or None for {DEFAULT_BLOCKS} blocks"),
-        (t_start is None or t_start >= 0, f"t_start = {t_start} s: allowed >= 0 s"),
-        (t_start is None or t_end is None or t_end > t_start, f"t_end = {t_end} s: allowed > t_start ({t_start} s)"),
+        (t_start is None or (_is_number(t_start) and t_start >= 0), f"t_start = {t_start!r} s: allowed a number >= 0 s"),
+        (t_end is None or (_is_number(t_end) and t_end > 0), f"t_end = {t_end!r} s: allowed a number > 0 s"),
+        (t_start is None or t_end is None or not (_is_number(t_start) and _is_number(t_end)) or t_end > t_start,
+         f"t_end = {t_end} s: allowed > t_start ({t_start} s)"),
     ]
     for ok, message in checks:
         if not ok:
             raise AnalysisError(f"{run_dir}: {message}")
+
+
+def _is_number(value: Any) -> bool:
+    """A finite real number, not a bool."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _load_heap(run_dir: Path) -> _Heap:
@@ -333,7 +343,7 @@ def measure_heap_run(
     block: float | None = None,
     along_bins: int = 4,
     normal_bins: int = 10,
-    threshold_factor: float = 0.1,
+    threshold_factor: float = DEFAULT_THRESHOLD_FACTOR,
 ) -> "pd.DataFrame":
     """Per-bin ``c_l``, shear rate and ``w_l`` in the flowing layer of one heap run.
 

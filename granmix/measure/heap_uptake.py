@@ -58,53 +58,75 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["UPTAKE_COLUMNS", "deposit_uptake"]
 
 #: One row per along bin: the case, its time range (s), the along bin (m, streamwise positions),
-#: the blocks with a deposit there, the particles deposited there in the range, the median
-#: layer depth (m), and the three concentrations with standard errors over blocks, the
-#: difference ``c_deposit - c_bottom`` with its error and significance.
+#: the blocks with both a deposit and a bottom band there, the particles deposited there in
+#: the range, the layer depth (m; the mean over blocks of each block's median), and the three
+#: concentrations with standard errors over blocks (each over the blocks that have it), the
+#: difference ``c_deposit - c_bottom`` over the blocks with both, its error and significance.
 UPTAKE_COLUMNS: tuple[str, ...] = ("case", "R_d", "R_rho", "c_l0", "t_lo", "t_hi", "x_lo_m", "x_hi_m", "n_blocks",
                                    "n_deposited", "delta_m", "c_deposit", "c_deposit_se", "c_bottom", "c_bottom_se",
                                    "c_layer", "c_layer_se", "diff", "diff_se", "z")
 #: ``f`` of the speed threshold ``f sqrt(g d_s)`` of the frame pass (the heap table's).
-_THRESHOLD_FACTOR = 0.1
+THRESHOLD_FACTOR = heap_layer.DEFAULT_THRESHOLD_FACTOR
 
 
 def _block_frames(groups: list[list[int]], inside: list[int]) -> list[np.ndarray]:
-    """All frames of the range per time block: from a block's first frame with kinematics to the
-    frame before the next block's first (the last block to the range's last frame), frame indices."""
-    starts = [g[0] for g in groups] + [inside[-1] + 1]
+    """All frames of the range per time block: the first block from the range's first frame,
+    each later one from its first frame with kinematics, each up to the frame before the next
+    block's first (the last block to the range's last frame), frame indices."""
+    starts = [inside[0]] + [g[0] for g in groups[1:]] + [inside[-1] + 1]
     return [np.arange(starts[b], starts[b + 1]) for b in range(len(groups))]
 
 
+def _surface_line(stats: Any, centres: np.ndarray) -> tuple[float, float] | None:
+    """``(a, b)`` of the frame's fitted surface line ``z = a + b x`` (m, dimensionless), as the
+    frame pass fits it through the surface bins; None without two of them."""
+    ok = np.isfinite(stats.z_surface)
+    if ok.sum() < 2:
+        return None
+    b, a = np.polyfit(centres[ok], stats.z_surface[ok], 1)
+    return float(a), float(b)
+
+
 def _layer_sums(run_dir: Path, plan: Any, tracks: Any, frames: list[np.ndarray], along_edges: np.ndarray,
-                band_height: float) -> np.ndarray:
+                band: float) -> np.ndarray:
     """Per block and along bin, (B, A, 4): the volumes (m^3) of the bottom band's flowing particles,
-    large and all, and the speed-weighted volumes (m^4/s) of the layer's flowing particles, large and all."""
+    large and all, and the speed-weighted volumes (m^4/s) of all flowing particles, large and all.
+
+    The band is measured normal to the frame's fitted surface line: the flowing particles
+    whose normal coordinate lies less than ``band`` (m) above the layer's bottom of their
+    streamwise surface bin, the :data:`~granmix.measure.heap_input.BOTTOM_QUANTILE` of the
+    flowing particles' normal coordinates there (the flowing particles below it included)."""
     from granmix.measure.dumps import dump_files, read_frames
-    from granmix.measure.heap_input import _known_rows
-    from granmix.measure.surface import bin_index
+    from granmix.measure.heap_input import BOTTOM_MIN_COUNT, BOTTOM_QUANTILE, _known_rows
+    from granmix.measure.surface import bin_index, kth_of_flagged
 
     block_of = {int(i): b for b, f in enumerate(frames) for i in f}
     steps = {int(tracks.steps[i]): i for i in block_of}
-    n_a = along_edges.size - 1
+    n_a, n_p = along_edges.size - 1, plan.edges.size - 1
+    centres = 0.5 * (plan.edges[1:] + plan.edges[:-1])
     out = np.zeros((len(frames), n_a, 4))
     v_th = float(plan.thresholds[0])
     for frame in read_frames(dump_files(run_dir), columns=("id", "type", "x", "z", "vx", "vz"),
                              optional_columns=("radius",)):
         i = steps.get(frame.timestep)
-        if i is None:
+        line = None if i is None else _surface_line(tracks.stats[i], centres)
+        if i is None or line is None:
             continue
         rows = _known_rows(frame, plan)
+        a_s, b_s = line
+        n = (rows.z - a_s - b_s * rows.x) / math.hypot(1.0, b_s)
         speed = np.hypot(rows.vx, rows.vz)
         p = bin_index(rows.x, plan.edges)
         a = bin_index(rows.x, along_edges)
-        zb = np.full(rows.x.size, math.nan)
-        zb[p >= 0] = tracks.stats[i].z_bottom[0][p[p >= 0]]
+        flowing = (speed >= v_th) & (a >= 0) & (p >= 0)
+        order = np.lexsort((n, p))
+        bottom = kth_of_flagged(n[order], p[order], flowing[order], n_p, BOTTOM_QUANTILE, BOTTOM_MIN_COUNT)
+        n_bottom = np.where(p >= 0, bottom[np.clip(p, 0, n_p - 1)], np.nan)
         with np.errstate(invalid="ignore"):
-            flowing = (speed >= v_th) & (rows.z >= zb) & (a >= 0)
-            band = flowing & (rows.z < zb + band_height)
+            in_band = flowing & (n < n_bottom + band)
         volume = 4.0 / 3.0 * np.pi * rows.r ** 3
         large = plan.large_of_type[rows.types]
-        for col, (mask, weight) in enumerate(((band & large, volume), (band, volume),
+        for col, (mask, weight) in enumerate(((in_band & large, volume), (in_band, volume),
                                               (flowing & large, volume * speed), (flowing, volume * speed))):
             out[block_of[i], :, col] += np.bincount(a[mask], weights=weight[mask], minlength=n_a)
     return out
@@ -146,35 +168,34 @@ def deposit_uptake(
     """
     import pandas as pd
 
+    import dataclasses
+
     from granmix.measure.heap_metrics import _deposit
+    from granmix.measure.surface import bin_index
 
     run_dir = Path(rundir)
     if isinstance(band, bool) or not (isinstance(band, (int, float)) and math.isfinite(band) and band > 0):
         raise AnalysisError(f"{run_dir}: band = {band!r}: allowed a number > 0 (large diameters)")
-    heap_layer._check_parameters(run_dir, t_start, t_end, None, along_bins, 2, _THRESHOLD_FACTOR)
+    heap_layer._check_parameters(run_dir, t_start, t_end, None, along_bins, 2, THRESHOLD_FACTOR)
     heap = heap_layer._load_heap(run_dir)
-    plan, tracks = heap_layer._frame_pass(run_dir, heap.scene, along_bins, 2, _THRESHOLD_FACTOR)
+    plan, tracks = heap_layer._frame_pass(run_dir, heap.scene, along_bins, 2, THRESHOLD_FACTOR)
     t_lo = float(t_start) if t_start is not None else heap_layer._steady_start(run_dir, tracks.times)
     t_hi = float(t_end) if t_end is not None else float(tracks.times[-1])
     inside, groups = heap_layer._blocks(run_dir, tracks, t_lo, t_hi, None, defaulted=t_start is None)
     angle = heap_layer._surface_angle([tracks.stats[i] for i in inside])
     frames = _block_frames(groups, inside)
     edges = np.linspace(0.0, heap.scene.heap_length, along_bins + 1)
-    sums = _layer_sums(run_dir, plan, tracks, frames, edges, band * heap.scene.d_large / math.cos(angle))
-    delta = np.stack([heap_layer._layer_depth([tracks.stats[i] for i in f], plan, edges, angle) for f in frames])
     dep = _deposit(tracks, plan)
-    along = np.searchsorted(edges, dep.x, side="right") - 1
-    into = (dep.bin >= 0) & (along >= 0) & (along < along_bins)
-    v_dep = np.zeros((len(frames), along_bins, 2))
-    for b, f in enumerate(frames):
-        sel = np.isin(dep.frame[0], f) & into
-        v_dep[b, :, 0] = np.bincount(along[sel & dep.is_large], weights=dep.volume[sel & dep.is_large],
-                                     minlength=along_bins)
-        v_dep[b, :, 1] = np.bincount(along[sel], weights=dep.volume[sel], minlength=along_bins)
-    n_dep = np.bincount(along[np.isin(dep.frame[0], np.concatenate(frames)) & into], minlength=along_bins)
+    along = bin_index(dep.x, edges)
+    volumes = dataclasses.replace(dep, bin=np.where(dep.bin >= 0, along, -1)).volumes(0, frames, along_bins)
+    n_dep = np.bincount(along[np.isin(dep.frame[0], np.concatenate(frames)) & (dep.bin >= 0) & (along >= 0)],
+                        minlength=along_bins)
     if not n_dep.any():
         raise AnalysisError(f"{run_dir}: no particle was deposited in the time range {t_lo:.6g} to {t_hi:.6g} s; "
                             "allowed: a range in which the heap grows (an earlier t_start)")
+    sums = _layer_sums(run_dir, plan, tracks, frames, edges, band * heap.scene.d_large)
+    delta = np.stack([heap_layer._layer_depth([tracks.stats[i] for i in f], plan, edges, angle) for f in frames])
+    v_dep = np.stack(volumes, axis=-1)  # (B, A, 2): large, all
     stacked = {"c_deposit": _ratio(v_dep[..., 0], v_dep[..., 1]), "c_bottom": _ratio(sums[..., 0], sums[..., 1]),
                "c_layer": _ratio(sums[..., 2], sums[..., 3]), "delta": delta}
     stacked["diff"] = stacked["c_deposit"] - stacked["c_bottom"]

@@ -17,7 +17,7 @@ from granmix.cli import main
 from granmix.core.errors import AnalysisError
 from granmix.measure.heap_uptake import UPTAKE_COLUMNS, deposit_uptake
 
-from tests.synthetic import D_LARGE, growing_heap_frames, write_layer_run
+from tests.synthetic import D_LARGE, D_SMALL, growing_heap_frames, sphere_volume, write_layer_run
 
 LENGTH = 0.1      # m
 DEPTH = 0.02      # m, the layer's normal depth
@@ -27,11 +27,15 @@ C_UPPER, C_LOWER = 0.4, 0.2
 
 
 def layer_flux_concentration() -> float:
-    """``int c u dn / int u dn`` over the centres' band ``[-DEPTH, -r_l]``: the layer's flux concentration."""
+    """``int c V u dn / int V u dn`` over the centres' band ``[-DEPTH, -r_l]`` (``V`` the mean particle
+    volume at ``n``; centres are uniform by count): the layer's flux concentration."""
     n = np.linspace(-DEPTH, -D_LARGE / 2, 200001)
     u = SPEED + SHEAR * (n + DEPTH)
     c = np.where(n < -DEPTH + LOWER, C_LOWER, C_UPPER)
-    return float(np.trapezoid(c * u, n) / np.trapezoid(u, n))
+    v_s, v_l = sphere_volume(D_SMALL), sphere_volume(D_LARGE)
+    p_large = (c / v_l) / (c / v_l + (1 - c) / v_s)
+    vol = p_large * v_l + (1 - p_large) * v_s
+    return float(np.trapezoid(c * vol * u, n) / np.trapezoid(vol * u, n))
 
 
 def heap(path: Path, c_deposit: float, seed: int) -> Path:
@@ -70,6 +74,18 @@ def test_a_bed_that_sorts_is_found_out_and_the_layers_mean_is_not_its_bottom(sor
     assert np.all(t["c_layer"] - t["c_bottom"] > 0.1)
 
 
+def test_the_band_follows_the_bottom_along_a_long_heap(tmp_path: Path) -> None:
+    # 40 cm: a surface bin is 2 cm long, across which the bottom falls by 9 mm; a band
+    # measured from one bottom height per bin would reach 3 large diameters into the layer
+    frames = growing_heap_frames(n_frames=16, n_layer=16000, c_upper=0.6, c_lower=C_LOWER, c_deposit=C_LOWER,
+                                 lower=D_LARGE, depth=DEPTH, length=0.4, speed=SPEED, shear_rate=SHEAR, seed=21)
+    run = write_layer_run(tmp_path / "long", frames, c_feed=0.3, gap=0.01, length=0.4)
+    t = deposit_uptake(run, t_start=0.05, along_bins=4, band=0.25)
+    z = (t["c_bottom"] - C_LOWER) / t["c_bottom_se"]
+    assert np.all(np.abs(z) < 4), (t["c_bottom"].round(4).tolist(), z.round(2).tolist())
+    assert np.all(np.abs(t["z"]) < 4), t["z"].round(2).tolist()
+
+
 def test_a_band_thicker_than_the_bottom_zone_takes_in_the_richer_layer_above(faithful: Path) -> None:
     thin = deposit_uptake(faithful, t_start=0.1, along_bins=2)
     thick = deposit_uptake(faithful, t_start=0.1, along_bins=2, band=4.0)
@@ -83,6 +99,9 @@ def test_a_band_thicker_than_the_bottom_zone_takes_in_the_richer_layer_above(fai
     ({"band": float("nan")}, r"band = nan: allowed a number > 0"),
     ({"along_bins": 0}, r"along_bins = 0: allowed an integer >= 1"),
     ({"t_start": 0.5, "t_end": 0.4}, r"t_end = 0.4 s: allowed > t_start \(0.5 s\)"),
+    ({"t_end": float("nan")}, r"t_end = nan s: allowed a number > 0 s"),
+    ({"t_start": "1"}, r"t_start = '1' s: allowed a number >= 0 s"),
+    ({"along_bins": True}, r"along_bins = True: allowed an integer >= 1"),
 ])
 def test_settings_out_of_range_are_refused(faithful: Path, kwargs: dict, message: str) -> None:
     with pytest.raises(AnalysisError, match=message):
