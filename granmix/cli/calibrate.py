@@ -326,20 +326,25 @@ def _register_fit_deposits(sub: Any) -> None:
     q.set_defaults(func=_fit_deposits)
 
 
+def _heap_run_arguments(q: Any, rows: str, previous: str) -> None:
+    """The run directories, output, earlier table and start time of a heap-layer check command."""
+    q.add_argument("run_dirs", nargs="*", metavar="RUN_DIR", help="finished heap run directories")
+    q.add_argument("-o", "--output", required=True, help=f"CSV table to write, {rows}")
+    q.add_argument("--previous", metavar=previous, default=None,
+                   help="an earlier table of this command: its runs not measured now keep their rows")
+    q.add_argument("--t-start", type=float, default=None, metavar="S",
+                   help="measure from this simulated time (s); default: each run's steady start")
+
+
 def _register_balance_heap(sub: Any) -> None:
     """Add ``calibrate balance-heap``."""
     q = sub.add_parser("balance-heap", help="the large species' mass balance in the steady flowing layer of finished "
                                             "heap runs: the w_l the layer's evolution along the surface implies, "
                                             "against the w_l measured directly (docs/validation.md)")
-    q.add_argument("run_dirs", nargs="*", metavar="RUN_DIR", help="finished heap run directories")
-    q.add_argument("-o", "--output", required=True, help="CSV table to write, one summary row per run")
+    _heap_run_arguments(q, "one summary row per run", "SUMMARY_CSV")
     q.add_argument("--bins", metavar="BINS_CSV", default=None,
                    help="also write the per-bin table of the runs measured now (both estimates of w_l per "
                         "along pair and normal bin)")
-    q.add_argument("--previous", metavar="SUMMARY_CSV", default=None,
-                   help="an earlier table of this command: its runs not measured now keep their rows")
-    q.add_argument("--t-start", type=float, default=None, metavar="S",
-                   help="measure from this simulated time (s); default: each run's steady start")
     q.add_argument("--along-bins", type=int, default=4, help="bins along the surface over the heap length (default 4)")
     q.add_argument("--normal-bins", type=int, default=10,
                    help="bins normal to the surface, one large diameter each, from the surface down (default 10)")
@@ -350,12 +355,7 @@ def _register_balance_heap(sub: Any) -> None:
     q = sub.add_parser("uptake-heap", help="what the bed of finished heap runs takes from the flowing layer: the "
                                            "deposit's large concentration per along bin against the layer's at its "
                                            "bottom and its flux mean (docs/validation.md)")
-    q.add_argument("run_dirs", nargs="*", metavar="RUN_DIR", help="finished heap run directories")
-    q.add_argument("-o", "--output", required=True, help="CSV table to write, one row per run and along bin")
-    q.add_argument("--previous", metavar="UPTAKE_CSV", default=None,
-                   help="an earlier table of this command: its runs not measured now keep their rows")
-    q.add_argument("--t-start", type=float, default=None, metavar="S",
-                   help="measure from this simulated time (s); default: each run's steady start")
+    _heap_run_arguments(q, "one row per run and along bin", "UPTAKE_CSV")
     q.add_argument("--t-end", type=float, default=None, metavar="S",
                    help="measure up to this simulated time (s); default: each run's last frame")
     q.add_argument("--along-bins", type=int, default=4, help="bins along the heap length (default 4)")
