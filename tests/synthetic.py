@@ -216,7 +216,8 @@ def growing_heap_frames(n_frames: int = 24, n_layer: int = 6000, c_upper: float 
                         c_deposit: float = 0.2, lower: float = 0.006, depth: float = 0.02, length: float = 0.1,
                         frame_dt: float = 0.05, rise: float = 0.02, speed: float = 0.05, shear_rate: float = 10.0,
                         angle_deg: float = 25.0, a: float = 0.05, noise: float = 0.005, d_s: float = D_SMALL,
-                        d_l: float = D_LARGE, seed: int = 0) -> list[LayerFrame]:
+                        d_l: float = D_LARGE, switch: tuple[float, float, float] | None = None,
+                        seed: int = 0) -> list[LayerFrame]:
     """Frames of a heap whose flowing layer lays down a bed of a chosen concentration.
 
     The surface ``z_s = a + rise t - tan(angle) x`` rises at ``rise`` (m/s) while a layer
@@ -231,6 +232,9 @@ def growing_heap_frames(n_frames: int = 24, n_layer: int = 6000, c_upper: float 
     ``c_lower`` for a bottom band that stays within ``lower`` of the bottom, and the
     layer's flux concentration ``int c V u dn / int V u dn`` over the centres' band
     (``V(n)`` the mean particle volume at ``n``: centres are uniform by count).
+    ``switch = (t_s, c_lower_late, c_deposit_late)`` changes the bottom zone's and the
+    bed's concentrations at ``t_s`` (s): frames after it and particles laid down after it
+    have the late ones.
     """
     rng = np.random.default_rng(seed)
     v_s, v_l = sphere_volume(d_s), sphere_volume(d_l)
@@ -252,6 +256,9 @@ def growing_heap_frames(n_frames: int = 24, n_layer: int = 6000, c_upper: float 
     n_dep = int(round(per_area * length * rise * t_total / mean_volume(c_deposit)))
     t_dep = np.sort(rng.random(n_dep)) * t_total
     dep_large = species(c_deposit, n_dep)
+    if switch is not None:
+        late = t_dep > switch[0]
+        dep_large[late] = species(switch[2], int(late.sum()))
     x_dep = rng.random(n_dep) * length
     # just below the layer's bottom at t_i: normal position -depth, then fixed in space
     z_dep = a + rise * t_dep + b * x_dep - depth * g - 1e-4 * rng.random(n_dep)
@@ -260,7 +267,8 @@ def growing_heap_frames(n_frames: int = 24, n_layer: int = 6000, c_upper: float 
         t = k * frame_dt
         s = rng.random(n_layer) * length * g
         n = -r_l - rng.random(n_layer) * (depth - r_l)
-        is_large = species(np.where(n < -depth + lower, c_lower, c_upper), n_layer)
+        c_low = switch[1] if switch is not None and t > switch[0] else c_lower
+        is_large = species(np.where(n < -depth + lower, c_low, c_upper), n_layer)
         u = speed + shear_rate * (n + depth) + noise * rng.standard_normal(n_layer)
         w = noise * rng.standard_normal(n_layer)
         x = (s - b * n) / g

@@ -74,6 +74,20 @@ def test_a_bed_that_sorts_is_found_out_and_the_layers_mean_is_not_its_bottom(sor
     assert np.all(t["c_layer"] - t["c_bottom"] > 0.1)
 
 
+def test_each_block_pairs_its_deposit_with_its_own_layer(tmp_path: Path) -> None:
+    # the bottom zone and the bed change together from 0.05 to 0.35 halfway through: paired
+    # block by block they agree; a deposit paired with the neighbouring block's layer would
+    # differ by 0.3 in the block of the change
+    frames = growing_heap_frames(n_frames=24, n_layer=6000, c_upper=0.5, c_lower=0.05, c_deposit=0.05,
+                                 lower=LOWER, depth=DEPTH, length=LENGTH, speed=SPEED, shear_rate=SHEAR,
+                                 switch=(0.6 + 1e-6, 0.35, 0.35), seed=31)
+    run = write_layer_run(tmp_path / "switch", frames, c_feed=0.3, gap=0.01, length=LENGTH)
+    t = deposit_uptake(run, t_start=0.0, along_bins=2)
+    assert np.all(t["c_deposit_se"] > 0.05)  # the change is in the blocks' scatter
+    assert np.all(np.abs(t["diff"]) < 4 * t["diff_se"]) and np.all(t["diff_se"] < 0.02), \
+        (t["diff"].round(4).tolist(), t["diff_se"].round(4).tolist())
+
+
 def test_the_band_follows_the_bottom_along_a_long_heap(tmp_path: Path) -> None:
     # 40 cm: a surface bin is 2 cm long, across which the bottom falls by 9 mm; a band
     # measured from one bottom height per bin would reach 3 large diameters into the layer
