@@ -215,10 +215,7 @@ def layer_balance(
                                           cap=CAP_D_L * d_l)
     assert plan.k_along is not None and plan.k_normal is not None
     use_pair = plan.k_along[:-2] >= feed - 1e-12
-    t_lo = float(t_start) if t_start is not None else heap_layer._steady_start(run_dir, tracks.times)
-    t_hi = float(t_end) if t_end is not None else float(tracks.times[-1])
-    inside, groups = heap_layer._blocks(run_dir, tracks, t_lo, t_hi, None, defaulted=t_start is None)
-    angle = heap_layer._surface_angle([tracks.stats[i] for i in inside])
+    t_lo, t_hi, _, groups, angle = heap_layer._steady_range(run_dir, tracks, t_start, t_end, None)
     bin_volume = np.diff(plan.k_along)[:, None] / math.cos(angle) * np.diff(plan.k_normal)[None, :] * heap.gap
     dn = np.diff(plan.k_normal)[None, :]
     blocks = [_pair_balance(_block_fields([k for i in g if (k := tracks.stats[i].kinematics) is not None],

@@ -205,6 +205,17 @@ def _frame_pass(run_dir: Path, scene: SceneInfo, along_bins: int, normal_bins: i
     return plan, tracks
 
 
+def _steady_range(run_dir: Path, tracks: Tracks, t_start: float | None, t_end: float | None,
+                  block: float | None) -> tuple[float, float, list[int], list[list[int]], float]:
+    """The measured time range of a frame pass: ``t_lo``, ``t_hi`` (s; by default the deposit
+    analysis' steady start and the last frame), the frames in it, their time blocks
+    (:func:`_blocks`) and the median surface angle over the range (rad)."""
+    t_lo = float(t_start) if t_start is not None else _steady_start(run_dir, tracks.times)
+    t_hi = float(t_end) if t_end is not None else float(tracks.times[-1])
+    inside, groups = _blocks(run_dir, tracks, t_lo, t_hi, block, defaulted=t_start is None)
+    return t_lo, t_hi, inside, groups, _surface_angle([tracks.stats[i] for i in inside])
+
+
 def _blocks(run_dir: Path, tracks: Tracks, t_lo: float, t_hi: float, block: float | None,
             defaulted: bool) -> tuple[list[int], list[list[int]]]:
     """Frames in ``[t_lo, t_hi]`` (``(t_lo, t_hi]`` when ``t_lo`` is the deposit analysis' steady
@@ -394,12 +405,9 @@ def measure_heap_run(
     _check_parameters(run_dir, t_start, t_end, block, along_bins, normal_bins, threshold_factor)
     heap = _load_heap(run_dir)
     plan, tracks = _frame_pass(run_dir, heap.scene, along_bins, normal_bins, threshold_factor)
-    t_lo = float(t_start) if t_start is not None else _steady_start(run_dir, tracks.times)
-    t_hi = float(t_end) if t_end is not None else float(tracks.times[-1])
-    inside, groups = _blocks(run_dir, tracks, t_lo, t_hi, block, defaulted=t_start is None)
+    t_lo, t_hi, inside, groups, angle = _steady_range(run_dir, tracks, t_start, t_end, block)
     stats = tracks.stats
     in_range = [stats[i] for i in inside]
-    angle = _surface_angle(in_range)
     assert plan.k_along is not None and plan.k_normal is not None
     bin_volume = (np.diff(plan.k_along)[:, None] / math.cos(angle) * np.diff(plan.k_normal)[None, :] * heap.gap)
     values = _block_values(stats, groups, plan, heap, bin_volume)

@@ -106,8 +106,9 @@ def _layer_sums(run_dir: Path, plan: Any, tracks: Any, frames: list[np.ndarray],
     centres = 0.5 * (plan.edges[1:] + plan.edges[:-1])
     out = np.zeros((len(frames), n_a, 4))
     v_th = float(plan.thresholds[0])
+    # the frames of the range only are converted (the pass counted frames over the files in this order)
     for frame in read_frames(dump_files(run_dir), columns=("id", "type", "x", "z", "vx", "vz"),
-                             optional_columns=("radius",)):
+                             optional_columns=("radius",), select=block_of.__contains__):
         i = steps.get(frame.timestep)
         line = None if i is None else _surface_line(tracks.stats[i], centres)
         if i is None or line is None:
@@ -179,10 +180,7 @@ def deposit_uptake(
     heap_layer._check_parameters(run_dir, t_start, t_end, None, along_bins, 2, THRESHOLD_FACTOR)
     heap = heap_layer._load_heap(run_dir)
     plan, tracks = heap_layer._frame_pass(run_dir, heap.scene, along_bins, 2, THRESHOLD_FACTOR)
-    t_lo = float(t_start) if t_start is not None else heap_layer._steady_start(run_dir, tracks.times)
-    t_hi = float(t_end) if t_end is not None else float(tracks.times[-1])
-    inside, groups = heap_layer._blocks(run_dir, tracks, t_lo, t_hi, None, defaulted=t_start is None)
-    angle = heap_layer._surface_angle([tracks.stats[i] for i in inside])
+    t_lo, t_hi, inside, groups, angle = heap_layer._steady_range(run_dir, tracks, t_start, t_end, None)
     frames = _block_frames(groups, inside)
     edges = np.linspace(0.0, heap.scene.heap_length, along_bins + 1)
     dep = _deposit(tracks, plan)
