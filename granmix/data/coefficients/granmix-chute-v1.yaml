@@ -34,10 +34,10 @@ provenance:
     R_rho=3): C_1=-0.0986+-0.0268, C_2=0.4808+-0.0581, chi2/dof=4.47; (R_d=2, R_rho=4):
     C_1=-0.1310+-0.0206, C_2=0.4868+-0.0446, chi2/dof=3.09.'
   validation: 'granmix validate, 2026-12-22. RMS(model - DEM) xbar_l, exponential
-    profile: 0.056 over all heap cases (47, mean difference -0.012); 0.069 over the
-    40 cm cases (15, mean difference -0.010). RMS(model - DEM) xbar_l, linear profile:
-    0.054 over all heap cases (68, mean difference -0.012); 0.063 over the 40 cm cases
-    (18, mean difference -0.005). Crossing density ratio at feed c_l = 0.1 (linear
+    profile: 0.056 over all heap cases (48, mean difference -0.011); 0.068 over the
+    40 cm cases (16, mean difference -0.007). RMS(model - DEM) xbar_l, linear profile:
+    0.054 over all heap cases (69, mean difference -0.012); 0.062 over the 40 cm cases
+    (19, mean difference -0.003). Crossing density ratio at feed c_l = 0.1 (linear
     profile): R_d 1.5 at 10 cm: DEM 2.50 (2.27-2.69), set 3.02; R_d 1.25 at 20 cm:
     DEM 1.98 (1.87-2.14), set 2.17; R_d 1.5 at 20 cm: DEM 2.41 (2.28-2.53), set 3.02;
     R_d 2 at 20 cm: DEM 2.70 (2.57-2.83), set 2.58; R_d 2.5 at 20 cm: DEM 2.65 (2.50-2.79),

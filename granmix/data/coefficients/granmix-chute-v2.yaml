@@ -44,10 +44,10 @@ provenance:
     chi2/dof=18.12; (R_d=3, R_rho=1.5): C_1=0.0005+-0.0517, C_2=0.5522+-0.1244, chi2/dof=19.60;
     (R_d=3, R_rho=2): C_1=-0.1819+-0.0529, C_2=0.8944+-0.1331, chi2/dof=17.11.'
   validation: 'granmix validate, 2026-12-22. RMS(model - DEM) xbar_l, exponential
-    profile: 0.056 over all heap cases (47, mean difference -0.007); 0.065 over the
-    40 cm cases (15, mean difference +0.002). RMS(model - DEM) xbar_l, linear profile:
-    0.052 over all heap cases (68, mean difference -0.008); 0.058 over the 40 cm cases
-    (18, mean difference +0.008). Crossing density ratio at feed c_l = 0.1 (linear
+    profile: 0.056 over all heap cases (48, mean difference -0.006); 0.064 over the
+    40 cm cases (16, mean difference +0.005). RMS(model - DEM) xbar_l, linear profile:
+    0.052 over all heap cases (69, mean difference -0.007); 0.058 over the 40 cm cases
+    (19, mean difference +0.010). Crossing density ratio at feed c_l = 0.1 (linear
     profile): R_d 1.5 at 10 cm: DEM 2.50 (2.27-2.69), set 3.03; R_d 1.25 at 20 cm:
     DEM 1.98 (1.87-2.14), set 2.15; R_d 1.5 at 20 cm: DEM 2.41 (2.28-2.53), set 3.03;
     R_d 2 at 20 cm: DEM 2.70 (2.57-2.83), set 2.71; R_d 2.5 at 20 cm: DEM 2.65 (2.50-2.79),

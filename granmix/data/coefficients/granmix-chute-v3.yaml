@@ -44,10 +44,10 @@ provenance:
     C_2=0.3344+-0.0760, chi2/dof=15.07; (R_d=3, R_rho=1.5): C_1=0.0047+-0.0326, C_2=0.5194+-0.0897,
     chi2/dof=17.84; (R_d=3, R_rho=2): C_1=-0.0960+-0.0324, C_2=0.6974+-0.0912, chi2/dof=15.41.'
   validation: 'granmix validate, 2026-12-22. RMS(model - DEM) xbar_l, exponential
-    profile: 0.051 over all heap cases (47, mean difference -0.010); 0.061 over the
-    40 cm cases (15, mean difference -0.009). RMS(model - DEM) xbar_l, linear profile:
-    0.049 over all heap cases (68, mean difference -0.010); 0.054 over the 40 cm cases
-    (18, mean difference -0.003). Crossing density ratio at feed c_l = 0.1 (linear
+    profile: 0.052 over all heap cases (48, mean difference -0.008); 0.061 over the
+    40 cm cases (16, mean difference -0.005). RMS(model - DEM) xbar_l, linear profile:
+    0.049 over all heap cases (69, mean difference -0.009); 0.055 over the 40 cm cases
+    (19, mean difference +0.001). Crossing density ratio at feed c_l = 0.1 (linear
     profile): R_d 1.5 at 10 cm: DEM 2.50 (2.27-2.69), set 2.83; R_d 1.25 at 20 cm:
     DEM 1.98 (1.87-2.14), set 2.08; R_d 1.5 at 20 cm: DEM 2.41 (2.28-2.53), set 2.83;
     R_d 2 at 20 cm: DEM 2.70 (2.57-2.83), set 2.73; R_d 2.5 at 20 cm: DEM 2.65 (2.50-2.79),

@@ -16,16 +16,16 @@ provenance:
   scene: granmix heap presets demo, demo-x2, paper (the training cases' scene column,
     with their overrides)
   notes: 'Fit: chi2 = 175.2 over 42 degrees of freedom, RMS(model - DEM) 0.0285 over
-    the 50 training cases; held-out widths 0.4 m: RMS 0.0341 over 17 cases. The covariance
+    the 50 training cases; held-out widths 0.4 m: RMS 0.0347 over 18 cases. The covariance
     is kept whole: both surfaces'' blocks and their cross-covariance (C_12_cov; correlations
     of C_1''s with C_2''s coefficients up to 0.76 in magnitude). Regenerate: granmix
     calibrate fit-deposits granmix/data/coefficients/granmix-deposit-v1.cases.csv
     -o granmix-deposit-v1.yaml --start granmix-heap-v1 --hold-out-width 0.4.'
   validation: 'granmix validate, 2026-12-22. RMS(model - DEM) xbar_l, exponential
-    profile: 0.032 over all heap cases (47, mean difference -0.010); 0.035 over the
-    40 cm cases (15, mean difference -0.030). RMS(model - DEM) xbar_l, linear profile:
-    0.030 over all heap cases (68, mean difference -0.006); 0.035 over the 40 cm cases
-    (18, mean difference -0.013). Crossing density ratio at feed c_l = 0.1 (linear
+    profile: 0.031 over all heap cases (48, mean difference -0.010); 0.034 over the
+    40 cm cases (16, mean difference -0.028). RMS(model - DEM) xbar_l, linear profile:
+    0.030 over all heap cases (69, mean difference -0.006); 0.034 over the 40 cm cases
+    (19, mean difference -0.013). Crossing density ratio at feed c_l = 0.1 (linear
     profile): R_d 1.5 at 10 cm: DEM 2.50 (2.27-2.69), set 2.30; R_d 1.25 at 20 cm:
     DEM 1.98 (1.87-2.14), set 2.01; R_d 1.5 at 20 cm: DEM 2.41 (2.28-2.53), set 2.30;
     R_d 2 at 20 cm: DEM 2.70 (2.57-2.83), set 2.61; R_d 2.5 at 20 cm: DEM 2.65 (2.50-2.79),

@@ -41,10 +41,10 @@ provenance:
     chi2/dof=0.61, 16 bins; (R_d=2.5, R_rho=4): C_1=-0.1163+-0.0427, C_2=0.6233+-0.0822,
     chi2/dof=0.56, 14 bins.'
   validation: 'granmix validate, 2026-12-22. RMS(model - DEM) xbar_l, exponential
-    profile: 0.065 over all heap cases (47, mean difference -0.011); 0.081 over the
-    40 cm cases (15, mean difference -0.036). RMS(model - DEM) xbar_l, linear profile:
-    0.065 over all heap cases (68, mean difference -0.016); 0.079 over the 40 cm cases
-    (18, mean difference -0.033). Crossing density ratio at feed c_l = 0.1 (linear
+    profile: 0.067 over all heap cases (48, mean difference -0.008); 0.084 over the
+    40 cm cases (16, mean difference -0.026). RMS(model - DEM) xbar_l, linear profile:
+    0.066 over all heap cases (69, mean difference -0.014); 0.082 over the 40 cm cases
+    (19, mean difference -0.024). Crossing density ratio at feed c_l = 0.1 (linear
     profile): R_d 1.5 at 10 cm: DEM 2.50 (2.27-2.69), set 2.40; R_d 1.25 at 20 cm:
     DEM 1.98 (1.87-2.14), set 1.85; R_d 1.5 at 20 cm: DEM 2.41 (2.28-2.53), set 2.40;
     R_d 2 at 20 cm: DEM 2.70 (2.57-2.83), set 3.19; R_d 2.5 at 20 cm: DEM 2.65 (2.50-2.79),
