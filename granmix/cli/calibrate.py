@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 from typing import Any
@@ -271,7 +272,8 @@ def _fit_heap(args: argparse.Namespace) -> int:
 
 def _fit_deposits(args: argparse.Namespace) -> int:
     from granmix.model.coefficients import load_coefficients, save_coefficients, shipped_or_path
-    from granmix.studies.calibration.deposits import build_deposit_set, deposit_cases, fit_deposits
+    from granmix.studies.calibration.deposits import (build_deposit_set, cross_validate, cv_rms, deposit_cases,
+                                                      fit_deposits)
     from granmix.studies.calibration.runs import write_table
 
     import math
@@ -286,19 +288,35 @@ def _fit_deposits(args: argparse.Namespace) -> int:
     for w in args.hold_out_width or []:
         if not (math.isfinite(w) and w > 0.0):
             raise ConfigError(f"calibrate fit-deposits --hold-out-width = {w!r}; allowed: a heap length > 0 m")
+    for w in args.cross_validate_width or []:
+        if not (math.isfinite(w) and w > 0.0):
+            raise ConfigError(f"calibrate fit-deposits --cross-validate-width = {w!r}; allowed: a heap length > 0 m")
+    if args.jobs < 1:
+        raise ConfigError(f"calibrate fit-deposits --jobs = {args.jobs}; allowed: an integer >= 1")
     cases = deposit_cases(args.cases)
     start = load_coefficients(shipped_or_path(args.start))
     held = args.hold_out_width or []
-    fit = fit_deposits(cases, start, shape=(args.degree_R_d + 1, args.degree_R_rho + 1), floor=args.floor,
-                       held_out_widths=held, source=args.cases)
+    shape = (args.degree_R_d + 1, args.degree_R_rho + 1)
+    fit = fit_deposits(cases, start, shape=shape, floor=args.floor, held_out_widths=held, source=args.cases,
+                       fit_diffusion=args.fit_diffusion)
+    cv_widths = args.cross_validate_width or []
+    if cv_widths:
+        table = cross_validate(cases, fit, widths=cv_widths, shape=shape, held_out_widths=held,
+                               fit_diffusion=args.fit_diffusion, source=args.cases, jobs=args.jobs)
+        fit = dataclasses.replace(fit, cases=table)
     name = args.name or Path(args.output).stem
     if args.cases_out:
         write_table(fit.cases, args.cases_out)
     cset = build_deposit_set(fit, name=name, cases_name=args.cases_out or args.cases, start_name=args.start,
-                             held_out_widths=held, date=args.date)
+                             held_out_widths=held, date=args.date, cross_validated=cv_widths)
     save_coefficients(cset, args.output)
+    extra = "" if fit.A is None else f", A = {fit.A:.3f} +- {fit.A_se or 0.0:.3f}"
+    if cv_widths:
+        r, n = cv_rms(fit.cases)
+        extra += f"; leave-one-point-out RMS {r:.4f} over {n} cases"
     print(f"fit-deposits: {len(fit.cases)} cases, chi2 {fit.chi2:.1f} over {fit.dof} dof, {fit.evaluations} solves; "
-          f"RMS(model - DEM) train {fit.rms('train'):.4f}, held out {fit.rms('held-out'):.4f}; wrote {args.output}")
+          f"RMS(model - DEM) train {fit.rms('train'):.4f}, held out {fit.rms('held-out'):.4f}{extra}; "
+          f"wrote {args.output}")
     return 0
 
 
@@ -322,6 +340,13 @@ def _register_fit_deposits(sub: Any) -> None:
     q.add_argument("--cases-out", metavar="CSV", default=None,
                    help="write the cases used, with their roles and both predictions; the set's provenance then "
                         "names this file (an input of this command)")
+    q.add_argument("--fit-diffusion", action="store_true",
+                   help="fit the diffusion constant A of D = A gamma_dot dbar^2 too (default: the model's 0.042); "
+                        "the set carries it and every command uses it with the set")
+    q.add_argument("--cross-validate-width", action="append", type=float, metavar="M",
+                   help="leave each training mixture of this heap length (m) out in turn, refit and predict it; "
+                        "the RMS goes into the provenance, the predictions into --cases-out (repeatable)")
+    q.add_argument("--jobs", type=int, default=1, help="cross-validation folds fitted at once (default 1)")
     q.add_argument("--date", default=None, help="provenance date (default: today)")
     q.set_defaults(func=_fit_deposits)
 

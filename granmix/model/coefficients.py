@@ -136,6 +136,11 @@ class CoefficientSet:
         Short label used in figures and output.
     origin : str
         Where the set was read from (file path or ``"<memory>"``), used in messages.
+    diffusion : mapping, optional
+        The ``diffusion`` block of the file format: the constant ``A`` of the mixture
+        diffusion ``D = A gamma_dot dbar^2`` the set was fitted with (dimensionless) and
+        optionally its error ``A_se``. Absent, the continuum model uses its own
+        :data:`~granmix.model.continuum.A_DIFFUSION`.
     """
 
     def __init__(
@@ -145,12 +150,14 @@ class CoefficientSet:
         validity: Validity,
         name: str = "coefficients",
         origin: str = "<memory>",
+        diffusion: Mapping[str, float] | None = None,
     ) -> None:
         self.surface = dict(surface)
         self.provenance = dict(provenance)
         self.validity = validity
         self.name = name
         self.origin = origin
+        self.diffusion = None if diffusion is None else {k: float(v) for k, v in diffusion.items()}
         self.kind = str(surface["kind"])
         if self.kind == "grid":
             self._grid_axes = (np.asarray(surface["R_d"], float), np.asarray(surface["R_rho"], float))
@@ -213,7 +220,8 @@ class CoefficientSet:
                         f"(row i: power of ln R_d, column j: power of ln R_rho); got shape {arr.shape}"
                     )
             _check_covariance(surface, origin)
-        return cls(surface, prov, validity, name=str(data.get("name", "coefficients")), origin=origin)
+        return cls(surface, prov, validity, name=str(data.get("name", "coefficients")), origin=origin,
+                   diffusion=data.get("diffusion"))
 
     @classmethod
     def polynomial(
@@ -224,6 +232,7 @@ class CoefficientSet:
         validity: Validity,
         name: str = "polynomial",
         covariance: tuple[np.ndarray, ...] | None = None,
+        diffusion: Mapping[str, float] | None = None,
     ) -> CoefficientSet:
         """Build a polynomial surface ``sum_ij a_ij (ln R_d)^i (ln R_rho)^j``.
 
@@ -242,19 +251,24 @@ class CoefficientSet:
             (``K = I J``; dimensionless squared): :meth:`evaluate_se` needs it; a third
             matrix is the cross-covariance of ``C_1``'s coefficients with ``C_2``'s
             (:meth:`evaluate_correlation`), when one fit made both.
+        diffusion : mapping, optional
+            ``{"A": ..., "A_se": ...}``: the diffusion constant the set was fitted with
+            (dimensionless; see the class).
         """
         surface: dict[str, Any] = {"kind": "polynomial", "C_1": np.atleast_2d(C_1).tolist(),
                                    "C_2": np.atleast_2d(C_2).tolist()}
         if covariance is not None:
             for key, c in zip(("C_1_cov", "C_2_cov", "C_12_cov"), covariance):
                 surface[key] = np.atleast_2d(c).tolist()
-        doc = {
+        doc: dict[str, Any] = {
             "format": FORMAT,
             "name": name,
             "provenance": dict(provenance),
             "validity": validity.to_dict(),
             "surface": surface,
         }
+        if diffusion is not None:
+            doc["diffusion"] = {k: float(v) for k, v in diffusion.items()}
         return cls.from_dict(doc)
 
     @classmethod
@@ -422,7 +436,8 @@ class CoefficientSet:
         a1[0, 0] += dC_1
         a2[0, 0] += dC_2
         cov = None if self._poly_cov is None else (*self._poly_cov, *(() if self._poly_cross is None else (self._poly_cross,)))
-        out = CoefficientSet.polynomial(a1, a2, self.provenance, self.validity, name=self.name, covariance=cov)
+        out = CoefficientSet.polynomial(a1, a2, self.provenance, self.validity, name=self.name, covariance=cov,
+                                        diffusion=self.diffusion)
         out.origin = f"{self.origin} (shifted by dC_1 = {dC_1:g}, dC_2 = {dC_2:g})"
         return out
 
@@ -451,13 +466,17 @@ class CoefficientSet:
     def to_dict(self) -> dict[str, Any]:
         """The set as a document of the file format (round-trips through :meth:`from_dict`)."""
         v = self.validity
-        return {
+        doc: dict[str, Any] = {
             "format": FORMAT,
             "name": self.name,
             "provenance": dict(self.provenance),
             "validity": v.to_dict(),
-            "surface": {k: (np.asarray(val).tolist() if isinstance(val, np.ndarray) else val) for k, val in self.surface.items()},
         }
+        if self.diffusion is not None:
+            doc["diffusion"] = dict(self.diffusion)
+        doc["surface"] = {k: (np.asarray(val).tolist() if isinstance(val, np.ndarray) else val)
+                          for k, val in self.surface.items()}
+        return doc
 
     def describe(self) -> str:
         """Multi-line human-readable summary of the set and its provenance."""
@@ -466,6 +485,9 @@ class CoefficientSet:
             f"coefficient set {self.name!r} from {self.origin} ({self.kind} surface)\n"
             f"  source: {p['source']}\n  method: {p['method']}\n  date: {p['date']}\n"
             f"  engine: {p['engine']}\n  scene: {p['scene']}\n  validity: {self.validity.describe()}"
+            + (f"\n  diffusion: A = {self.diffusion['A']:.4g}" + (f" +- {self.diffusion['A_se']:.2g}"
+                                                                   if "A_se" in self.diffusion else "")
+               + " (fitted with the set)" if self.diffusion else "")
             + (f"\n  validation: {p['validation']}" if p.get("validation") else "")
         )
 

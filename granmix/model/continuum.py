@@ -622,7 +622,7 @@ def solve_heap(
     delta: float | np.ndarray,
     d_s: float,
     q: float = 2.0e-3,
-    A: float = A_DIFFUSION,
+    A: float | None = None,
     nx: int = DEFAULT_NX,
     nz: int = DEFAULT_NZ,
     warn: bool = True,
@@ -649,7 +649,9 @@ def solve_heap(
     q : float, optional
         2D feed rate, m^2/s.  It cancels from the scaled problem and is only checked.
     A : float, optional
-        Diffusion constant of ``D = A gamma_dot dbar^2`` (dimensionless), default 0.042.
+        Diffusion constant of ``D = A gamma_dot dbar^2`` (dimensionless); default: the one
+        the coefficient set was fitted with (its ``diffusion`` block), else
+        :data:`A_DIFFUSION` (0.042).
     nx, nz : int, optional
         Implicit steps along the heap and finite volumes across the layer; the
         defaults give ``xbar_l`` to better than 1e-3 on the brief's scene (docs/continuum.md).
@@ -686,6 +688,8 @@ def solve_heap(
     except ValueError as err:
         raise ModelError(f"continuum: R_d, R_rho, c_feed and delta must have one length or be scalars ({err})") from err
     validate_point(Rd, Rr, cf, "continuum")
+    if A is None:
+        A = coefficients.diffusion["A"] if coefficients.diffusion else A_DIFFUSION
     for name, value in (("L", L), ("delta", dl), ("d_s", d_s), ("q", q), ("A", A)):
         _check_positive(name, np.atleast_1d(np.asarray(value, dtype=float)))
     if int(nx) < 2 or int(nz) < 2:

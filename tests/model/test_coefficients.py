@@ -281,3 +281,30 @@ def test_the_shipped_sets_carry_their_fits_covariance():
         cs = load_coefficients(name)
         se1, se2 = cs.evaluate_se(1.5, 3.0)
         assert cs.has_errors and 0.0 < se1 < 0.05 and 0.0 < se2 < 0.1
+
+
+def test_a_fitted_diffusion_constant_round_trips_and_survives_a_shift(tmp_path):
+    cs = CoefficientSet.polynomial([[0.1, -0.2]], [[0.3]], PROV, Validity((1.0, 3.0), (0.1, 10.0), (0.0, 1.0)),
+                                   diffusion={"A": 0.36, "A_se": 0.1})
+    back = load_coefficients(save_coefficients(cs, tmp_path / "d.yaml"))
+    assert back.diffusion == {"A": 0.36, "A_se": 0.1} and back.shifted(dC_1=0.01).diffusion == back.diffusion
+    assert "diffusion: A = 0.36 +- 0.1 (fitted with the set)" in back.describe()
+    assert polynomial_set().diffusion is None and "diffusion" not in polynomial_set().to_dict()
+    doc = document()
+    assert CoefficientSet.from_dict(doc).diffusion is None  # a grid set may carry one as well, or not
+
+
+@pytest.mark.parametrize(("block", "said"), [
+    ({"A": 0.0}, "f.yaml: diffusion.A: 0.0 is less than or equal to the minimum of 0"),
+    ({"A": -0.3}, "f.yaml: diffusion.A: -0.3 is less than or equal to the minimum of 0"),
+    ({"A_se": 0.1}, "f.yaml: diffusion: 'A' is a required property"),
+    ({"A": 0.3, "A_se": -0.1}, "f.yaml: diffusion.A_se: -0.1 is less than the minimum of 0"),
+    ({"A": 0.3, "B": 1.0}, "f.yaml: diffusion: Additional properties are not allowed ('B' was unexpected)"),
+    ({"A": float("nan")}, "diffusion.A"),
+])
+def test_a_bad_diffusion_block_is_refused_naming_the_field(block, said):
+    doc = document()
+    doc["diffusion"] = block
+    with pytest.raises(ConfigError) as err:
+        CoefficientSet.from_dict(doc, origin="f.yaml")
+    assert said in str(err.value)

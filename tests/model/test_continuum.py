@@ -170,3 +170,20 @@ def test_cli_predict_with_a_scene(tmp_path, capsys):
     assert "note: coefficient set" in capsys.readouterr().out
     assert cli.main(["predict", "--R-d", "1.5", "--R-rho", "2", "--c-l", "1.5", "--scene", "demo", "--coefficients", path]) == 2
     assert "c_l must lie in [0, 1]" in capsys.readouterr().err
+
+
+def test_cli_predict_solves_with_the_sets_own_diffusion_constant_and_says_so(tmp_path, capsys):
+    from granmix.model.coefficients import load_coefficients
+
+    plain = synthetic()
+    doc = plain.to_dict()
+    doc["diffusion"] = {"A": 0.3}
+    own = save_coefficients(type(plain).from_dict(doc), tmp_path / "a.yaml")
+    argv = ["predict", "--R-d", "1.5", "--R-rho", "2", "--c-l", "0.1", "--scene", "", "--L", "0.4", "--d-s", "0.002"]
+    assert cli.main([*argv, "--coefficients", str(own)]) == 0
+    out = capsys.readouterr().out
+    sol = solve_heap(1.5, 2.0, 0.1, plain, L=0.4, delta=0.015, d_s=0.002, A=0.3)
+    assert "(A = 0.3, the set's own)" in out and f"xbar_l = {sol.xbar_binned[0]:.4f} (20 bins)" in out
+    assert load_coefficients(own).diffusion == {"A": 0.3}
+    assert cli.main([*argv, "--coefficients", str(save_coefficients(plain, tmp_path / "p.yaml"))]) == 0
+    assert "(A = 0.042)" in capsys.readouterr().out

@@ -115,7 +115,7 @@ def test_a_held_out_case_needs_no_dem_result() -> None:
     (lambda t: pd.concat([t, t.iloc[:1]]), {}, "appears twice"),
     (lambda t: t, {"held_out_widths": [0.3]}, "held-out width 0.3 m: no case has it; allowed: 0.2"),
     (lambda t: t.assign(role="held-out"), {}, "has role 'held-out' in the table but is a training case here"),
-    (lambda t: t.iloc[:9], {}, "9 training cases for 8 coefficients; allowed: at least 10"),
+    (lambda t: t.iloc[:9], {}, "9 training cases for 8 parameters; allowed: at least 10"),
     (lambda t: t.assign(R_rho=1.0), {}, "determine 2 of the 4 terms"),
     (lambda t: t, {"floor": -0.01}, "floor = -0.01"),
     (lambda t: t, {"shape": (0, 2)}, "allowed: at least one power"),

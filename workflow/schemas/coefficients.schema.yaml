@@ -51,6 +51,24 @@ properties:
           writes it (RMS of the model's xbar_l against the DEM's over the heap cases, the
           crossing density ratios at feed c_l = 0.1, the figures).
         type: string
+  diffusion:
+    description: >-
+      Optional: the constant A of the mixture diffusion D = A gamma_dot dbar^2 that the set was
+      fitted with (dimensionless; granmix calibrate fit-deposits --fit-diffusion). The continuum
+      model uses it whenever it uses this set; without this block it uses A = 0.042
+      (Schlick et al. 2015).
+    type: object
+    additionalProperties: false
+    required: [A]
+    properties:
+      A:
+        description: Diffusion constant A (dimensionless, > 0).
+        type: number
+        exclusiveMinimum: 0
+      A_se:
+        description: Its standard error from the fit (dimensionless, >= 0).
+        type: number
+        minimum: 0
   validity:
     description: Closed ranges over which the set was calibrated; evaluating outside them warns.
     type: object

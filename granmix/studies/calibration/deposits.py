@@ -15,6 +15,13 @@ stands for the model's own structural error, so that no case with a tiny DEM err
 decides the fit alone. The covariance is ``(J^T J)^-1`` scaled by ``chi2/dof`` where
 that exceeds 1. Cases of the held-out widths do not enter the fit; they are its test.
 
+With ``fit_diffusion`` the constant ``A`` of the mixture diffusion ``D = A gamma_dot
+dbar^2`` is fitted too (as ``ln A``, one more parameter) and travels with the set (its
+``diffusion`` block), so that every command that solves the continuum model with it uses
+the same ``A``. :func:`cross_validate` measures how well such a fit predicts a mixture it
+has not seen: each training point of a heap length in turn is left out, the rest refitted
+and the point predicted.
+
 The result is an *effective* law: the segregation flux a continuum heap needs to build
 the DEM's deposits, not a measured segregation velocity. Its ``c_l`` validity is the
 training feeds' range, the only concentrations the deposits inform.
@@ -37,7 +44,7 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Columns of the per-case table :func:`fit_deposits` returns.
 CASE_COLUMNS: tuple[str, ...] = ("case", "role", "scene", "R_d", "R_rho", "c_l", "width_m", "delta_m", "delta_source",
                                  "d_s_m", "q_m2_s", "xbar_l_dem", "xbar_l_dem_se", "xbar_l_start", "xbar_l_fit",
-                                 "residual", "pull")
+                                 "residual", "pull", "xbar_l_cv", "residual_cv")
 #: Default model-error floor added in quadrature to each DEM error (dimensionless ``xbar_l``).
 DEFAULT_FLOOR = 0.01
 
@@ -62,6 +69,8 @@ class DepositFit:
         table is itself an input :func:`deposit_cases` reads.
     evaluations : int
         Continuum solves of the training batch spent.
+    A, A_se : float or None
+        The fitted diffusion constant and its error (dimensionless; ``None`` unless fitted).
     """
 
     C_1: "np.ndarray"
@@ -72,6 +81,13 @@ class DepositFit:
     floor: float
     cases: "pd.DataFrame"
     evaluations: int
+    A: float | None = None
+    A_se: float | None = None
+
+    @property
+    def diffusion(self) -> dict[str, float] | None:
+        """The ``diffusion`` block of the set this fit makes (``None`` unless ``A`` was fitted)."""
+        return None if self.A is None else {"A": float(self.A), "A_se": float(self.A_se or 0.0)}
 
     def rms(self, role: str) -> float:
         """RMS of (fit - DEM) ``xbar_l`` over the cases of one role with a DEM result (NaN if none)."""
@@ -192,14 +208,16 @@ def predict_xbar(cases: "pd.DataFrame", coefficients: "CoefficientSet", *, nx: i
 
 def polynomial_set(C_1: "np.ndarray", C_2: "np.ndarray", *, name: str = "deposit-fit",
                    provenance: Mapping[str, str] | None = None, validity: Any = None,
-                   covariance: tuple["np.ndarray", ...] | None = None) -> "CoefficientSet":
-    """A polynomial :class:`~granmix.model.coefficients.CoefficientSet` of two coefficient matrices."""
+                   covariance: tuple["np.ndarray", ...] | None = None,
+                   diffusion: Mapping[str, float] | None = None) -> "CoefficientSet":
+    """A polynomial :class:`~granmix.model.coefficients.CoefficientSet` of two coefficient matrices
+    (and, optionally, the diffusion constant it was fitted with, ``{"A": ...}``, dimensionless)."""
     from granmix.model.coefficients import CoefficientSet, Validity
 
     prov = dict(provenance or {"source": "deposit fit", "method": "continuum model inverted on heap deposits",
                                "date": "1970-01-01", "engine": "none", "scene": "none"})
     val = validity or Validity((1.0, 10.0), (1e-3, 1e3), (0.0, 1.0))
-    return CoefficientSet.polynomial(C_1, C_2, prov, val, name=name, covariance=covariance)
+    return CoefficientSet.polynomial(C_1, C_2, prov, val, name=name, covariance=covariance, diffusion=diffusion)
 
 
 def project_start(start: "CoefficientSet", cases: "pd.DataFrame", shape: tuple[int, int]) -> "np.ndarray":
@@ -219,7 +237,7 @@ def project_start(start: "CoefficientSet", cases: "pd.DataFrame", shape: tuple[i
 
 def fit_deposits(cases: "pd.DataFrame", start: "CoefficientSet", *, shape: tuple[int, int] = (2, 2),
                  floor: float = DEFAULT_FLOOR, held_out_widths: Sequence[float] = (), source: str = "cases",
-                 nx: int | None = None, nz: int | None = None) -> DepositFit:
+                 fit_diffusion: bool = False, nx: int | None = None, nz: int | None = None) -> DepositFit:
     """Fit polynomial surfaces so that the continuum model reproduces the training deposits.
 
     Parameters
@@ -237,6 +255,9 @@ def fit_deposits(cases: "pd.DataFrame", start: "CoefficientSet", *, shape: tuple
         Heap lengths (m) whose cases are held out of the fit and only predicted.
     source : str
         Name of the table, for messages.
+    fit_diffusion : bool
+        Fit the diffusion constant ``A`` as well (as ``ln A``, from the start set's ``A``
+        or the model's 0.042); the fitted set carries it.
     nx, nz : int, optional
         The continuum grid (default: the solver's).
 
@@ -260,8 +281,9 @@ def fit_deposits(cases: "pd.DataFrame", start: "CoefficientSet", *, shape: tuple
     _check_values(cases, held, source)
     train = cases[~held]
     k = 2 * I * J
-    if len(train) < k + 2:
-        raise ConfigError(f"{source}: {len(train)} training cases for {k} coefficients; allowed: at least {k + 2}")
+    n_par = k + int(bool(fit_diffusion))
+    if len(train) < n_par + 2:
+        raise ConfigError(f"{source}: {len(train)} training cases for {n_par} parameters; allowed: at least {n_par + 2}")
     _check_rank(train, (I, J), source)
     sigma = np.sqrt(train["xbar_l_dem_se"].to_numpy(float) ** 2 + floor**2)
     if not (sigma > 0).all():
@@ -270,36 +292,140 @@ def fit_deposits(cases: "pd.DataFrame", start: "CoefficientSet", *, shape: tuple
     y = train["xbar_l_dem"].to_numpy(float)
     count = [0]
 
+    def law(p: np.ndarray) -> "CoefficientSet":
+        return polynomial_set(p[: k // 2].reshape(I, J), p[k // 2: k].reshape(I, J),
+                              diffusion={"A": float(np.exp(p[k]))} if fit_diffusion else None)
+
     def residuals(p: np.ndarray) -> np.ndarray:
         count[0] += 1
-        cs = polynomial_set(p[: k // 2].reshape(I, J), p[k // 2:].reshape(I, J))
-        return (predict_xbar(train, cs, nx=nx, nz=nz) - y) / sigma
+        return (predict_xbar(train, law(p), nx=nx, nz=nz) - y) / sigma
 
     p0 = project_start(start, train, (I, J))
+    if fit_diffusion:
+        from granmix.model.continuum import A_DIFFUSION
+
+        p0 = np.r_[p0, np.log(start.diffusion["A"] if start.diffusion else A_DIFFUSION)]
     res = least_squares(residuals, p0, diff_step=1e-3, x_scale="jac")
     if not res.success:
         raise ModelError(f"{source}: the deposit fit did not converge ({res.message}, {res.nfev} evaluations)")
-    chi2, dof = float(np.sum(res.fun**2)), len(train) - k
-    cov = np.linalg.pinv(res.jac.T @ res.jac) * max(1.0, chi2 / dof)
-    fitted = polynomial_set(res.x[: k // 2].reshape(I, J), res.x[k // 2:].reshape(I, J))
+    chi2, dof = float(np.sum(res.fun**2)), len(train) - n_par
+    full = np.linalg.pinv(res.jac.T @ res.jac) * max(1.0, chi2 / dof)
+    cov = full[:k, :k]
+    A = float(np.exp(res.x[k])) if fit_diffusion else None
+    A_se = float(A * np.sqrt(full[k, k])) if A is not None else None  # from the error of ln A
+    fitted = law(res.x)
     kept = [c for c in CASE_COLUMNS if c not in ("role", "xbar_l_start", "xbar_l_fit", "residual", "pull")]
     table = pd.DataFrame({c: cases[c] if c in cases else "" for c in kept})
     table.insert(1, "role", np.where(held, "held-out", "train"))
-    table["xbar_l_start"] = predict_xbar(cases, polynomial_set(p0[: k // 2].reshape(I, J), p0[k // 2:].reshape(I, J)),
-                                         nx=nx, nz=nz)
+    table["xbar_l_start"] = predict_xbar(cases, law(p0), nx=nx, nz=nz)
     table["xbar_l_fit"] = predict_xbar(cases, fitted, nx=nx, nz=nz)
     table["residual"] = table["xbar_l_fit"] - table["xbar_l_dem"]
     table["pull"] = table["residual"] / np.sqrt(table["xbar_l_dem_se"] ** 2 + floor**2)
-    return DepositFit(res.x[: k // 2].reshape(I, J), res.x[k // 2:].reshape(I, J), cov, chi2, dof, float(floor),
-                      table[list(CASE_COLUMNS)], count[0])
+    table["xbar_l_cv"] = table["residual_cv"] = np.nan
+    return DepositFit(res.x[: k // 2].reshape(I, J), res.x[k // 2: k].reshape(I, J), cov, chi2, dof, float(floor),
+                      table[list(CASE_COLUMNS)], count[0], A, A_se)
+
+
+def _point_keys(cases: "pd.DataFrame") -> "pd.Series":
+    """One key per mixture and heap length: ``width_m, R_d, R_rho, c_l`` (repeats and scenes share it)."""
+    return cases[["width_m", "R_d", "R_rho", "c_l"]].round(6).astype(str).agg("|".join, axis=1)
+
+
+def _fold(args: tuple[Any, ...]) -> "np.ndarray":
+    """One cross-validation fold: refit without the point, predict the point (a process pool's task)."""
+    cases, left_out, start, kwargs = args
+    import numpy as np
+
+    fit = fit_deposits(cases[~left_out].reset_index(drop=True), start, **kwargs)
+    law = polynomial_set(fit.C_1, fit.C_2, diffusion=fit.diffusion)
+    return np.asarray(predict_xbar(cases[left_out].reset_index(drop=True), law, nx=kwargs.get("nx"),
+                                   nz=kwargs.get("nz")), float)
+
+
+def cross_validate(cases: "pd.DataFrame", fit: DepositFit, *, widths: Sequence[float], shape: tuple[int, int],
+                   held_out_widths: Sequence[float] = (), fit_diffusion: bool = False, source: str = "cases",
+                   jobs: int = 1, nx: int | None = None, nz: int | None = None) -> "pd.DataFrame":
+    """Leave-one-point-out predictions of the training cases of some heap lengths.
+
+    For each training mixture (``R_d, R_rho, c_l``) of each of ``widths`` (m) in turn, all
+    its cases (repeats and scenes alike) leave the table, the fit is repeated on the rest
+    with the same settings (started from ``fit``'s law), and the mixture is predicted. The
+    result is ``fit.cases`` with ``xbar_l_cv`` (the prediction) and ``residual_cv`` (it
+    minus the DEM) filled for those cases: how well the fit predicts a mixture it has not
+    seen at that length.
+
+    Parameters
+    ----------
+    cases : pandas.DataFrame
+        The table ``fit`` was made from.
+    fit : DepositFit
+        The fit on all of it (its settings are repeated, its law is each fold's start).
+    widths : sequence of float
+        Heap lengths (m) whose training points are left out one at a time.
+    shape, held_out_widths, fit_diffusion, nx, nz
+        As given to :func:`fit_deposits` for ``fit``.
+    source : str
+        Name of the table, for messages.
+    jobs : int
+        Folds run at once (processes; >= 1).
+
+    Raises
+    ------
+    ConfigError
+        For a width without training cases, or ``jobs`` below 1.
+    """
+    import numpy as np
+
+    if isinstance(jobs, bool) or int(jobs) != jobs or jobs < 1:
+        raise ConfigError(f"{source}: jobs = {jobs!r}; allowed: an integer >= 1")
+    table = _numeric_cases(cases, source)
+    out = fit.cases.copy()
+    train = (out["role"] == "train").to_numpy()
+    keys = _point_keys(table)
+    folds = []
+    for w in widths:
+        at = np.isclose(table["width_m"].to_numpy(float), float(w), rtol=1e-6, atol=0.0) & train
+        if not at.any():
+            have = ", ".join(f"{v:g}" for v in sorted(set(table.loc[train, "width_m"]))) or "none"
+            raise ConfigError(f"{source}: cross-validation width {w!r} m: no training case has it; allowed: {have}")
+        folds += [(keys == k).to_numpy() for k in sorted(set(keys[at]))]
+    start = polynomial_set(fit.C_1, fit.C_2, diffusion=fit.diffusion)
+    kwargs = {"shape": shape, "floor": fit.floor, "held_out_widths": tuple(held_out_widths), "source": source,
+              "fit_diffusion": fit_diffusion, "nx": nx, "nz": nz}
+    tasks = [(table, m, start, kwargs) for m in folds]
+    if jobs == 1 or len(tasks) == 1:
+        preds = [_fold(t) for t in tasks]
+    else:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=int(jobs)) as pool:
+            preds = list(pool.map(_fold, tasks))
+    cv = np.full(len(out), np.nan)
+    for m, p in zip(folds, preds):
+        cv[m] = p
+    out["xbar_l_cv"] = cv
+    out["residual_cv"] = out["xbar_l_cv"] - out["xbar_l_dem"]
+    return out
+
+
+def cv_rms(cases: "pd.DataFrame") -> tuple[float, int]:
+    """RMS of the cross-validated residuals of a fit's table and how many cases have one."""
+    import numpy as np
+
+    r = cases["residual_cv"].to_numpy(float) if "residual_cv" in cases else np.array([])
+    r = r[np.isfinite(r)]
+    return (float(np.sqrt(np.mean(r**2))) if r.size else float("nan")), int(r.size)
 
 
 def build_deposit_set(fit: DepositFit, *, name: str, cases_name: str, start_name: str, held_out_widths: Sequence[float],
-                      date: str | None = None) -> "CoefficientSet":
+                      date: str | None = None, cross_validated: Sequence[float] = ()) -> "CoefficientSet":
     """The deposit-inferred coefficient set, with its provenance and validity.
 
     Validity: the training cases' ``R_d``, ``R_rho`` and feed ``c_l`` spans. The whole
-    covariance is kept: the blocks of ``C_1`` and ``C_2`` and their cross-covariance.
+    covariance is kept: the blocks of ``C_1`` and ``C_2`` and their cross-covariance. A
+    fitted diffusion constant travels as the set's ``diffusion`` block; the
+    leave-one-point-out RMS of each of ``cross_validated`` (m, read from ``fit.cases``'
+    ``residual_cv``) goes into the notes.
     """
     import datetime as dt
 
@@ -317,15 +443,27 @@ def build_deposit_set(fit: DepositFit, *, name: str, cases_name: str, start_name
     held = (f"held-out widths {', '.join(f'{w:g}' for w in held_out_widths)} m: RMS {fit.rms('held-out'):.4f} over "
             f"{len(ho)} cases" if held_out_widths else "no case held out")
     measured = int((tr["delta_source"] == "measured").sum()) if "delta_source" in tr else 0
-    corr = fit.covariance[:k, k:] / np.sqrt(np.outer(np.diag(fit.covariance)[:k], np.diag(fit.covariance)[k:]))
+    with np.errstate(invalid="ignore", divide="ignore"):  # a term the cases do not inform has no variance
+        corr = fit.covariance[:k, k:] / np.sqrt(np.outer(np.diag(fit.covariance)[:k], np.diag(fit.covariance)[k:]))
     src = relative_to_cwd(cases_name)
+    fitted_A = ("" if fit.A is None else
+                f"The diffusion constant A of D = A gamma_dot dbar^2 was fitted with them: A = {fit.A:.3f} +- "
+                f"{fit.A_se or 0.0:.3f} (the model's 0.042 without the fit). ")
+    cv = []
+    for w in cross_validated:
+        r = fit.cases.loc[np.isclose(fit.cases["width_m"].to_numpy(float), float(w)), "residual_cv"].to_numpy(float)
+        r = r[np.isfinite(r)]
+        cv.append(f"leave-one-point-out at {w:g} m (each mixture of that length refitted without it and predicted): "
+                  f"RMS {float(np.sqrt(np.mean(r**2))) if r.size else float('nan'):.4f} over {r.size} cases")
     prov = {
         "source": f"granmix heap deposits, {len(tr)} training cases of {src} (widths "
                   f"{', '.join(f'{w:g}' for w in sorted(set(tr['width_m'])))} m)",
         "method": (
             "The continuum heap model (linear speed profile, each case's flowing-layer depth as its validation table "
             f"records it: measured for {measured} of the {len(tr)} training cases, the model's 5 d_l otherwise) inverted: "
-            f"polynomial surfaces of degree {I - 1} in ln R_d and {J - 1} in ln R_rho fitted by nonlinear least squares "
+            f"polynomial surfaces of degree {I - 1} in ln R_d and {J - 1} in ln R_rho"
+            + (" and the mixture diffusion constant A" if fit.A is not None else "")
+            + " fitted by nonlinear least squares "
             "so that the model's xbar_l matches the DEM deposits' (granmix calibrate fit-deposits), weights "
             f"1/(se_dem^2 + {fit.floor:g}^2), covariance (J^T J)^-1 scaled by chi2/dof where above 1. An effective law: "
             "the segregation flux a continuum heap needs to build the DEM deposits, not a measured segregation velocity."
@@ -336,18 +474,21 @@ def build_deposit_set(fit: DepositFit, *, name: str, cases_name: str, start_name
                  + " (the training cases' scene column, with their overrides)",
         "notes": (
             f"Fit: chi2 = {fit.chi2:.1f} over {fit.dof} degrees of freedom, RMS(model - DEM) {fit.rms('train'):.4f} over "
-            f"the {len(tr)} training cases; {held}. The covariance is kept whole: both surfaces' blocks and their "
-            f"cross-covariance (C_12_cov; correlations of C_1's with C_2's coefficients up to {np.abs(corr).max():.2f} "
+            f"the {len(tr)} training cases; {held}. " + "".join(f"{c[0].upper()}{c[1:]}. " for c in cv) + fitted_A
+            + "The covariance is kept whole: both surfaces' blocks and their "
+            f"cross-covariance (C_12_cov; correlations of C_1's with C_2's coefficients up to {np.nanmax(np.abs(corr)):.2f} "
             "in magnitude). "
             f"Regenerate: granmix calibrate fit-deposits {src} -o {name}.yaml --start {start_name}"
             + "".join(f" --hold-out-width {w:g}" for w in held_out_widths)
+            + (" --fit-diffusion" if fit.A is not None else "")
+            + "".join(f" --cross-validate-width {w:g}" for w in cross_validated)
             + (f" --degree-R-d {I - 1}" if I != 2 else "") + (f" --degree-R-rho {J - 1}" if J != 2 else "")
             + (f" --floor {fit.floor:g}" if fit.floor != DEFAULT_FLOOR else "") + "."
         ),
     }
     cov = (fit.covariance[:k, :k], fit.covariance[k:, k:], fit.covariance[:k, k:])
     return polynomial_set(fit.C_1, fit.C_2, name=name, provenance=prov, validity=validity,
-                          covariance=tuple(np.asarray(c) for c in cov))
+                          covariance=tuple(np.asarray(c) for c in cov), diffusion=fit.diffusion)
 
 
 def deposit_cases(path: str) -> "pd.DataFrame":
