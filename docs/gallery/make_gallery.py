@@ -3,7 +3,7 @@
     .venv/bin/python docs/gallery/make_gallery.py      # from the repository root; a few seconds
 
 Writes ``docs/gallery/*.png`` (100 dpi, 256 colours). The equilibrium map and the predicted offset map
-are the model's own figures (the default coefficient set, the demo grid's, ``granmix-deposit-v1``).
+are the model's own figures (the default coefficient set, the demo grid's, ``granmix-deposit-v2``).
 The measured figures -- offset map, profiles, snapshot -- need DEM runs, which this
 script does not start; it draws them from synthetic data instead, and their titles say
 so: the offsets and profiles are the continuum model's at the demo grid's eight points

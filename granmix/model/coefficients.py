@@ -4,9 +4,11 @@ A coefficient set is data with provenance (physics brief §3): it says where it 
 from, how it was made, with which engine and scene, and over which range of
 ``R_d``, ``R_rho`` and ``c_l`` it is valid.  granmix ships sets calibrated from its
 own LIGGGHTS runs (``granmix/data/coefficients/``, docs/calibration.md):
-``granmix-deposit-v1``, the default of every command (:data:`DEFAULT_COEFFICIENTS`: of the
+``granmix-deposit-v2``, the default of every command (:data:`DEFAULT_COEFFICIENTS`: of the
 shipped sets it predicts granmix's heap DEM best, docs/validation.md), inferred from the
-deposits of granmix's 10 and 20 cm heaps by inverting the continuum model; the chute sets
+deposits of granmix's 10, 20 and 40 cm heaps by inverting the continuum model with its
+diffusion constant fitted too (the set's ``diffusion`` block); ``granmix-deposit-v1``, the
+same inversion on the 10 and 20 cm heaps with the model's diffusion constant; the chute sets
 ``granmix-chute-v1``, ``granmix-chute-v2`` and ``granmix-chute-v3``; and ``granmix-heap-v1``,
 measured in the flowing layer of granmix's heaps.  Any other set, made by calibration or
 supplied by the user, is read from a YAML file in the format documented in
@@ -495,7 +497,7 @@ class CoefficientSet:
 #: Directory of the coefficient sets that ship with granmix.
 SHIPPED_DIR = Path(__file__).resolve().parent.parent / "data" / "coefficients"
 #: The shipped set a command uses when none is named.
-DEFAULT_COEFFICIENTS = "granmix-deposit-v1"
+DEFAULT_COEFFICIENTS = "granmix-deposit-v2"
 
 
 def shipped_or_path(value: str | Path) -> Path:

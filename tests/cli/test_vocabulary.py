@@ -129,10 +129,10 @@ def test_the_default_is_the_shipped_set_that_predicts_the_committed_heap_validat
 def test_the_default_coefficient_set_is_shipped(capsys: pytest.CaptureFixture[str]) -> None:
     from granmix.model.coefficients import DEFAULT_COEFFICIENTS, SHIPPED_DIR, load_coefficients
 
-    assert DEFAULT_COEFFICIENTS == "granmix-deposit-v1" and (SHIPPED_DIR / f"{DEFAULT_COEFFICIENTS}.yaml").is_file()
+    assert DEFAULT_COEFFICIENTS == "granmix-deposit-v2" and (SHIPPED_DIR / f"{DEFAULT_COEFFICIENTS}.yaml").is_file()
     assert load_coefficients(DEFAULT_COEFFICIENTS).name == DEFAULT_COEFFICIENTS
     assert main(["design", "--R-d", "1.5", "--R-rho", "2"]) == 0
-    assert capsys.readouterr().out.startswith("coefficients: granmix-deposit-v1 (")
+    assert capsys.readouterr().out.startswith("coefficients: granmix-deposit-v2 (")
     for p in _parsers():
         for action in p._actions:
             if "--coefficients" in action.option_strings:

@@ -17,7 +17,7 @@ description: The heap's surface angle against each unstated contact choice, R_d 
 scene: paper
 ranks: 1
 mpi: mpiexec --bind-to none
-coefficients: granmix-deposit-v1
+coefficients: granmix-deposit-v2
 overrides:
   geometry: {width: 0.1}
   run: {duration: 4}

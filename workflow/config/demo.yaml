@@ -19,10 +19,10 @@ ranks: 1
 # Open MPI's mpiexec binds the ranks of every launch to the first cores, so runs side by
 # side would share a core; --bind-to none leaves the placement to the kernel.
 mpi: mpiexec --bind-to none
-# The model curves come from the default coefficient set, granmix-deposit-v1, inferred
-# from granmix's own heap deposits (docs/calibration.md): R_d 1.25 to 2.5, R_rho 1 to 4,
+# The model curves come from the default coefficient set, granmix-deposit-v2, inferred
+# from granmix's own heap deposits (docs/calibration.md): R_d 1.25 to 2.5, R_rho 1 to 4.24,
 # feeds c_l 0.1 to 0.6, which holds every point of this grid.
-coefficients: granmix-deposit-v1
+coefficients: granmix-deposit-v2
 series:
   - name: feed-0.1
     overrides: {feed: {c_l: 0.1}}

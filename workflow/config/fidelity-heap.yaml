@@ -30,7 +30,7 @@ description: The fidelity study's 40 cm heaps at the source study's anchors, one
 scene: paper
 ranks: 1
 mpi: mpiexec --bind-to none
-coefficients: granmix-deposit-v1
+coefficients: granmix-deposit-v2
 overrides:
   run: {duration: 16, retire: {interval: 1, depth: 4, skin: 2}}
   feed: {c_l: 0.1}

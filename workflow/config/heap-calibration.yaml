@@ -22,7 +22,7 @@ description: Heap calibration of C_1 and C_2, 4 x 4 (R_d, R_rho) at feed c_l 0.1
 scene: paper
 ranks: 1
 mpi: mpiexec --bind-to none
-coefficients: granmix-deposit-v1
+coefficients: granmix-deposit-v2
 overrides:
   run: {duration: 10, retire: {interval: 1, depth: 4, skin: 2}}
   geometry: {width: 0.2}

@@ -14,7 +14,7 @@ description: The 40 cm offset map's R_d = 1.5 and 2 rows at feed c_l = 0.1, reti
 scene: paper
 ranks: 1
 mpi: mpiexec --bind-to none
-coefficients: granmix-deposit-v1
+coefficients: granmix-deposit-v2
 overrides:
   run:
     duration: 16

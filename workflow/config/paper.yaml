@@ -4,9 +4,9 @@
 #
 # How the points were chosen. They follow a guide curve and lie densest around it; the
 # guide was set before the full calibration. The set the figures draw the model curve
-# from, granmix-deposit-v1 (docs/calibration.md: R_d 1.25 to 2.5, R_rho 1 to 4, feeds
-# c_l 0.1 to 0.6), puts the c_l,eq = 0.1 band at R_rho 2.01, 2.30, 2.48, 2.61, 2.77 and
-# 2.87 for R_d = 1.25, 1.5, 1.75, 2, 2.5 and 3 (guide: 1.6, 2, 2.4, 2.8, 3.7 and 4.6): it
+# from, granmix-deposit-v2 (docs/calibration.md: R_d 1.25 to 2.5, R_rho 1 to 4.24, feeds
+# c_l 0.1 to 0.6), puts the c_l,eq = 0.1 band at R_rho 2.01, 2.41, 2.62, 2.75, 2.91 and
+# 3.00 for R_d = 1.25, 1.5, 1.75, 2, 2.5 and 3 (guide: 1.6, 2, 2.4, 2.8, 3.7 and 4.6): it
 # rises with R_d, as the guide does, more slowly (the DEM crossings of docs/validation.md
 # follow the set). The points with R_d = 3 or R_rho = 5 lie outside the set's validity
 # range; their model curve is extrapolated.
@@ -38,7 +38,7 @@ description: The source study's offset maps, 30 cases at c_l = 0.1 and 32 at c_l
 scene: paper
 ranks: 8
 mpi: mpiexec
-coefficients: granmix-deposit-v1
+coefficients: granmix-deposit-v2
 overrides:
   run: {stop_when: {check_interval: 2, z: 2, se_floor: 0.01, confirm: 2}}
 series:

@@ -64,7 +64,7 @@ properties:
     description: >
       Coefficient set whose model curves are drawn on the figures: the name of a set
       shipped with granmix (granmix/data/coefficients/<name>.yaml, e.g.
-      granmix-deposit-v1) or the path of a YAML file in the format of
+      granmix-deposit-v2) or the path of a YAML file in the format of
       docs/coefficients.md. null draws none and says so in the legends. The file must
       exist and be valid when the workflow starts.
     minLength: 1

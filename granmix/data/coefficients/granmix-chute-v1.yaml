@@ -33,7 +33,7 @@ provenance:
     (R_d=2, R_rho=2): C_1=0.0410+-0.0253, C_2=0.2657+-0.0515, chi2/dof=4.86; (R_d=2,
     R_rho=3): C_1=-0.0986+-0.0268, C_2=0.4808+-0.0581, chi2/dof=4.47; (R_d=2, R_rho=4):
     C_1=-0.1310+-0.0206, C_2=0.4868+-0.0446, chi2/dof=3.09.'
-  validation: 'granmix validate, 2026-12-22. RMS(model - DEM) xbar_l, exponential
+  validation: 'granmix validate, 2026-12-25. RMS(model - DEM) xbar_l, exponential
     profile: 0.056 over all heap cases (48, mean difference -0.011); 0.068 over the
     40 cm cases (16, mean difference -0.007). RMS(model - DEM) xbar_l, linear profile:
     0.054 over all heap cases (69, mean difference -0.012); 0.062 over the 40 cm cases

@@ -43,7 +43,7 @@ provenance:
     C_2=0.8574+-0.0689, chi2/dof=5.25; (R_d=3, R_rho=1): C_1=0.1583+-0.0478, C_2=0.3276+-0.1016,
     chi2/dof=18.12; (R_d=3, R_rho=1.5): C_1=0.0005+-0.0517, C_2=0.5522+-0.1244, chi2/dof=19.60;
     (R_d=3, R_rho=2): C_1=-0.1819+-0.0529, C_2=0.8944+-0.1331, chi2/dof=17.11.'
-  validation: 'granmix validate, 2026-12-22. RMS(model - DEM) xbar_l, exponential
+  validation: 'granmix validate, 2026-12-25. RMS(model - DEM) xbar_l, exponential
     profile: 0.056 over all heap cases (48, mean difference -0.006); 0.064 over the
     40 cm cases (16, mean difference +0.005). RMS(model - DEM) xbar_l, linear profile:
     0.052 over all heap cases (69, mean difference -0.007); 0.058 over the 40 cm cases

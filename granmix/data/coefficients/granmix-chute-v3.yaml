@@ -43,7 +43,7 @@ provenance:
     C_1=-0.1968+-0.0237, C_2=0.7361+-0.0591, chi2/dof=6.26; (R_d=3, R_rho=1): C_1=0.1512+-0.0325,
     C_2=0.3344+-0.0760, chi2/dof=15.07; (R_d=3, R_rho=1.5): C_1=0.0047+-0.0326, C_2=0.5194+-0.0897,
     chi2/dof=17.84; (R_d=3, R_rho=2): C_1=-0.0960+-0.0324, C_2=0.6974+-0.0912, chi2/dof=15.41.'
-  validation: 'granmix validate, 2026-12-22. RMS(model - DEM) xbar_l, exponential
+  validation: 'granmix validate, 2026-12-25. RMS(model - DEM) xbar_l, exponential
     profile: 0.052 over all heap cases (48, mean difference -0.008); 0.061 over the
     40 cm cases (16, mean difference -0.005). RMS(model - DEM) xbar_l, linear profile:
     0.049 over all heap cases (69, mean difference -0.009); 0.055 over the 40 cm cases

@@ -21,7 +21,7 @@ provenance:
     of C_1''s with C_2''s coefficients up to 0.76 in magnitude). Regenerate: granmix
     calibrate fit-deposits granmix/data/coefficients/granmix-deposit-v1.cases.csv
     -o granmix-deposit-v1.yaml --start granmix-heap-v1 --hold-out-width 0.4.'
-  validation: 'granmix validate, 2026-12-22. RMS(model - DEM) xbar_l, exponential
+  validation: 'granmix validate, 2026-12-25. RMS(model - DEM) xbar_l, exponential
     profile: 0.031 over all heap cases (48, mean difference -0.010); 0.034 over the
     40 cm cases (16, mean difference -0.028). RMS(model - DEM) xbar_l, linear profile:
     0.030 over all heap cases (69, mean difference -0.006); 0.034 over the 40 cm cases

@@ -40,7 +40,7 @@ provenance:
     chi2/dof=1.49, 19 bins; (R_d=2.5, R_rho=3): C_1=-0.0532+-0.0399, C_2=0.6028+-0.1195,
     chi2/dof=0.61, 16 bins; (R_d=2.5, R_rho=4): C_1=-0.1163+-0.0427, C_2=0.6233+-0.0822,
     chi2/dof=0.56, 14 bins.'
-  validation: 'granmix validate, 2026-12-22. RMS(model - DEM) xbar_l, exponential
+  validation: 'granmix validate, 2026-12-25. RMS(model - DEM) xbar_l, exponential
     profile: 0.067 over all heap cases (48, mean difference -0.008); 0.084 over the
     40 cm cases (16, mean difference -0.026). RMS(model - DEM) xbar_l, linear profile:
     0.066 over all heap cases (69, mean difference -0.014); 0.082 over the 40 cm cases
