@@ -5,51 +5,76 @@ from __future__ import annotations
 from typing import Any
 
 from granmix.core.constants import MIXED_BAND
-from granmix.figures.style import GREY, colour, legend_below, marker, new_figure, styled
+from granmix.figures.style import GREY, colour, marker, new_figure, styled
 
 
 @styled
-def validation_scatter(table: Any, ax: Any = None, title: str | None = None) -> Any:
-    """Predicted ``xbar_l - 0.5`` against the DEM's, one marker per model (coefficient set and profile).
+def validation_scatter(table: Any, title: str | None = None) -> Any:
+    """Predicted ``xbar_l - 0.5`` against the DEM's: one panel per coefficient set, one marker per speed profile.
 
     ``table`` has the columns of :func:`granmix.studies.validation.validate_runs`
-    (``model``, ``xbar_l_dem``, ``xbar_l_dem_se``, ``xbar_l_model``; one marker per
-    ``model``, a coefficient set with a speed profile, or per ``coefficients`` where the
-    table has no ``model`` column). The DEM
-    points carry 2-se bars, and the model's too where the table has ``xbar_l_model_se``
-    (the set's own coefficient errors); the 1:1 line and the mixed band (grey) frame them;
-    each set's RMS difference is in its legend entry.
+    (``coefficients``, ``xbar_l_dem``, ``xbar_l_dem_se``, ``xbar_l_model``, and ``profile``
+    where there is more than one; a table without ``coefficients`` is grouped by
+    ``model``). The panels share their axes; each has the 1:1 line (dashed) and the mixed
+    band (grey), the DEM points' 2-se bars and the model's where the table has
+    ``xbar_l_model_se`` (the set's own coefficient errors), and each profile's RMS
+    difference and case count in its title; one legend below the panels says the markers.
+    Returns the first panel.
     """
+    import math
+
     import numpy as np
 
-    if ax is None:
-        _, ax = new_figure(figsize=(5.6, 5.2))
-    dem = table["xbar_l_dem"].to_numpy(dtype=float) - 0.5
-    model = table["xbar_l_model"].to_numpy(dtype=float) - 0.5
-    finite = np.isfinite(dem) & np.isfinite(model)
-    lim = 1.1 * max(0.05, float(np.max(np.abs(np.concatenate([dem[finite], model[finite]])))) if finite.any() else 0.05)
-    ax.axhspan(-MIXED_BAND, MIXED_BAND, color=GREY, alpha=0.12, lw=0)
-    ax.axvspan(-MIXED_BAND, MIXED_BAND, color=GREY, alpha=0.12, lw=0, label=rf"mixed band $\pm{MIXED_BAND:g}$")
-    ax.plot([-lim, lim], [-lim, lim], color=GREY, lw=1.0, ls="--", label="1:1")
-    key = "model" if "model" in table.columns else "coefficients"  # a table of one profile may name sets only
-    for k, (name, part) in enumerate(table.groupby(key, sort=True)):
-        d = part["xbar_l_dem"].to_numpy(dtype=float) - 0.5
-        m = part["xbar_l_model"].to_numpy(dtype=float) - 0.5
-        se = part["xbar_l_dem_se"].to_numpy(dtype=float)
-        mse = part["xbar_l_model_se"].to_numpy(dtype=float) if "xbar_l_model_se" in part.columns else np.full(len(m), np.nan)
-        ok = np.isfinite(d) & np.isfinite(m)
-        rms = float(np.sqrt(np.mean((m[ok] - d[ok]) ** 2))) if ok.any() else float("nan")
-        yerr = np.where(np.isfinite(mse[ok]), 2 * mse[ok], 0.0)
-        ax.errorbar(d[ok], m[ok], xerr=2 * se[ok], yerr=yerr, fmt=marker(k), color=colour(k), ms=5, capsize=2, lw=1,
-                    label=f"{name} (RMS {rms:.3f}, {int(ok.sum())} cases)")
-    ax.set_xlim(-lim, lim)
-    ax.set_ylim(-lim, lim)
-    ax.set_aspect("equal")
-    ax.set_xlabel(r"DEM offset $\bar{x}_l - 0.5$ (bars: 2 se)")
-    ax.set_ylabel(r"model offset $\bar{x}_l - 0.5$ (bars: 2 se of the coefficients)")
-    ax.set_title(title or "continuum model against the DEM heaps", fontsize=10)
-    legend_below(ax, ncol=1)
-    return ax
+    key = "coefficients" if "coefficients" in table.columns else "model"
+    groups = list(table.groupby(key, sort=True))
+    ncols = min(3, max(1, len(groups)))
+    nrows = math.ceil(len(groups) / ncols)
+    fig, axes = new_figure(nrows, ncols, figsize=(3.1 * ncols + 0.5, 3.0 * nrows + 0.9), sharex=True, sharey=True,
+                           squeeze=False)
+    dem_all = table["xbar_l_dem"].to_numpy(dtype=float) - 0.5
+    model_all = table["xbar_l_model"].to_numpy(dtype=float) - 0.5
+    finite = np.isfinite(dem_all) & np.isfinite(model_all)
+    lim = 1.1 * max(0.05, float(np.max(np.abs(np.concatenate([dem_all[finite], model_all[finite]])))) if finite.any()
+                    else 0.05)
+    order = list(dict.fromkeys(table["profile"])) if "profile" in table.columns else [""]
+    handles: dict[str, Any] = {}
+    for ax, (name, part) in zip(axes.ravel(), groups):
+        handles["band"] = ax.axhspan(-MIXED_BAND, MIXED_BAND, color=GREY, alpha=0.12, lw=0,
+                                     label=rf"mixed band $\pm{MIXED_BAND:g}$")
+        ax.axvspan(-MIXED_BAND, MIXED_BAND, color=GREY, alpha=0.12, lw=0)
+        (handles["1:1"],) = ax.plot([-lim, lim], [-lim, lim], color=GREY, lw=1.0, ls="--", label="1:1")
+        profiles = list(part.groupby("profile", sort=False)) if "profile" in part.columns else [("", part)]
+        said = []
+        for profile, pp in profiles:
+            k = order.index(profile)
+            d = pp["xbar_l_dem"].to_numpy(dtype=float) - 0.5
+            m = pp["xbar_l_model"].to_numpy(dtype=float) - 0.5
+            se = pp["xbar_l_dem_se"].to_numpy(dtype=float)
+            mse = (pp["xbar_l_model_se"].to_numpy(dtype=float) if "xbar_l_model_se" in pp.columns
+                   else np.full(len(m), np.nan))
+            ok = np.isfinite(d) & np.isfinite(m)
+            rms = float(np.sqrt(np.mean((m[ok] - d[ok]) ** 2))) if ok.any() else float("nan")
+            yerr = np.where(np.isfinite(mse[ok]), 2 * mse[ok], 0.0)
+            handles[str(profile)] = ax.errorbar(d[ok], m[ok], xerr=2 * se[ok], yerr=yerr, fmt=marker(k), color=colour(k),
+                                                ms=4, capsize=1.5, lw=0.8,
+                                                label=f"{profile} profile" if profile else "model")
+            said.append(f"{profile + ' ' if profile else ''}{rms:.3f} ({int(ok.sum())})")
+        ax.set_title(f"{name}\nRMS " + ", ".join(said), fontsize=8)
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_aspect("equal")
+    for ax in axes.ravel()[len(groups):]:
+        ax.set_visible(False)
+    for col in range(ncols):  # the lowest panel of each column carries its x tick labels
+        shown = [a for a in axes[:, col] if a.get_visible()]
+        if shown:
+            shown[-1].xaxis.set_tick_params(labelbottom=True)
+            shown[-1].set_xlabel(r"DEM offset $\bar{x}_l - 0.5$ (bars: 2 se)", fontsize=8)
+    fig.supylabel(r"model offset $\bar{x}_l - 0.5$ (bars: 2 se of the coefficients)", fontsize=9)
+    fig.suptitle(title or "continuum model against the DEM heaps (RMS of model - DEM, cases)", fontsize=10)
+    keys = [p for p in order if p in handles] + ["1:1", "band"]
+    fig.legend(handles=[handles[k] for k in keys], loc="outside lower center", ncol=len(keys), fontsize=8)
+    return axes[0][0]
 
 
 def draw_dem_crossings(ax: Any, crossings: Any) -> list[Any]:

@@ -268,10 +268,18 @@ def test_validation_scatter_is_styled_with_error_bars_and_the_one_to_one_line() 
 
     from granmix.figures.validation import validation_scatter
 
-    table = pd.DataFrame({"coefficients": ["a", "a", "b", "b"], "xbar_l_dem": [0.8, 0.45, 0.8, 0.45],
-                          "xbar_l_dem_se": [0.01, 0.02, 0.01, 0.02], "xbar_l_model": [0.77, 0.5, 0.7, 0.4]})
+    table = pd.DataFrame({"coefficients": ["a", "a", "b", "b", "c"], "xbar_l_dem": [0.8, 0.45, 0.8, 0.45, 0.6],
+                          "xbar_l_dem_se": [0.01, 0.02, 0.01, 0.02, 0.01], "xbar_l_model": [0.77, 0.5, 0.7, 0.4, 0.6],
+                          "profile": ["linear", "linear", "linear", "exponential", "linear"]})
     ax = validation_scatter(table)
     assert_styled(ax.figure)
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert any("1:1" in t for t in labels) and any(t.startswith("a (RMS 0.041") for t in labels)
-    assert len(ax.containers) == 2  # one errorbar container per set
+    shown = [a for a in ax.figure.axes if a.get_visible()]
+    # a panel per set on shared axes, each profile's RMS and cases in its title
+    assert [a.get_title() for a in shown] == ["a\nRMS linear 0.041 (2)", "b\nRMS linear 0.100 (1), exponential 0.050 (1)",
+                                              "c\nRMS linear 0.000 (1)"]
+    assert all(a.get_xlim() == ax.get_xlim() for a in shown)
+    assert [t.get_text() for t in ax.figure.legends[0].get_texts()] == ["linear profile", "exponential profile", "1:1",
+                                                                        r"mixed band $\pm0.015$"]
+    assert len(shown[1].containers) == 2  # one errorbar container per profile
+    x, y = ax.get_lines()[0].get_data()  # the 1:1 line
+    assert list(x) == list(y)
