@@ -301,14 +301,13 @@ def _fit_deposits(args: argparse.Namespace) -> int:
                        fit_diffusion=args.fit_diffusion)
     cv_widths = args.cross_validate_width or []
     if cv_widths:
-        table = cross_validate(cases, fit, widths=cv_widths, shape=shape, held_out_widths=held,
-                               fit_diffusion=args.fit_diffusion, source=args.cases, jobs=args.jobs)
+        table = cross_validate(cases, fit, widths=cv_widths, source=args.cases, jobs=args.jobs)
         fit = dataclasses.replace(fit, cases=table)
     name = args.name or Path(args.output).stem
     if args.cases_out:
         write_table(fit.cases, args.cases_out)
     cset = build_deposit_set(fit, name=name, cases_name=args.cases_out or args.cases, start_name=args.start,
-                             held_out_widths=held, date=args.date, cross_validated=cv_widths)
+                             held_out_widths=held, date=args.date)
     save_coefficients(cset, args.output)
     extra = "" if fit.A is None else f", A = {fit.A:.3f} +- {fit.A_se or 0.0:.3f}"
     if cv_widths:

@@ -207,7 +207,7 @@ def _predict(args: argparse.Namespace) -> int:
     print(f"continuum heap prediction, coefficients {cs.name} ({cs.origin})")
     print(f"  R_d = {R_d:g}, R_rho = {R_rho:g}, feed c_l = {c_l:g}")
     print(f"  L = {geo['L']:g} m, d_s = {geo['d_s']:g} m, q = {geo['q']:g} m^2/s, delta = {geo['delta']:.4g} m ({geo['delta_note']})")
-    A_note = (f"A = {cs.diffusion['A']:.4g}, the set's own" if cs.diffusion else f"A = {continuum.A_DIFFUSION:g}")
+    A_note = f"A = {continuum.diffusion_constant(cs):.4g}" + (", the set's own" if cs.diffusion else "")
     print(f"  L d_s/delta^2 = {sol.segregation_number[0]:.4g}, A L d_s^2/delta^3 = {sol.diffusion_number[0]:.4g} "
           f"({A_note}); grid nx = {grid['nx']}, nz = {grid['nz']}")
     print("  bin  x/L     c_l,p")

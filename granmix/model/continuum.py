@@ -612,6 +612,12 @@ def validate_point(R_d: np.ndarray, R_rho: np.ndarray, c_l: np.ndarray, where: s
         raise ModelError(f"{where}: c_l must lie in [0, 1]; got {c_l[bad].ravel()[0]!r}")
 
 
+def diffusion_constant(coefficients: CoefficientSet) -> float:
+    """The ``A`` of ``D = A gamma_dot dbar^2`` the model uses with a set (dimensionless): the one
+    the set was fitted with (its ``diffusion`` block), else :data:`A_DIFFUSION`."""
+    return float(coefficients.diffusion["A"]) if coefficients.diffusion else A_DIFFUSION
+
+
 def solve_heap(
     R_d: np.ndarray | float,
     R_rho: np.ndarray | float,
@@ -689,7 +695,7 @@ def solve_heap(
         raise ModelError(f"continuum: R_d, R_rho, c_feed and delta must have one length or be scalars ({err})") from err
     validate_point(Rd, Rr, cf, "continuum")
     if A is None:
-        A = coefficients.diffusion["A"] if coefficients.diffusion else A_DIFFUSION
+        A = diffusion_constant(coefficients)
     for name, value in (("L", L), ("delta", dl), ("d_s", d_s), ("q", q), ("A", A)):
         _check_positive(name, np.atleast_1d(np.asarray(value, dtype=float)))
     if int(nx) < 2 or int(nz) < 2:

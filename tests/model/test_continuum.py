@@ -184,6 +184,8 @@ def test_cli_predict_solves_with_the_sets_own_diffusion_constant_and_says_so(tmp
     out = capsys.readouterr().out
     sol = solve_heap(1.5, 2.0, 0.1, plain, L=0.4, delta=0.015, d_s=0.002, A=0.3)
     assert "(A = 0.3, the set's own)" in out and f"xbar_l = {sol.xbar_binned[0]:.4f} (20 bins)" in out
+    default = solve_heap(1.5, 2.0, 0.1, plain, L=0.4, delta=0.015, d_s=0.002)
+    assert f"{default.xbar_binned[0]:.4f}" != f"{sol.xbar_binned[0]:.4f}"  # the printed value tells the two apart
     assert load_coefficients(own).diffusion == {"A": 0.3}
     assert cli.main([*argv, "--coefficients", str(save_coefficients(plain, tmp_path / "p.yaml"))]) == 0
     assert "(A = 0.042)" in capsys.readouterr().out

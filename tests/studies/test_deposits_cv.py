@@ -98,8 +98,8 @@ def test_a_left_out_point_is_predicted_by_the_others_alone() -> None:
     cases.loc[wrong, "xbar_l_dem"] = truth - 0.05  # wrong on purpose, and with an error that makes it count
     cases.loc[wrong, "xbar_l_dem_se"] = 1e-3
     fit = fit_deposits(cases, polynomial_set(TRUE_C1, TRUE_C2), floor=0.0, **GRID)
-    out = cross_validate(cases, fit, widths=[0.4], shape=(2, 2), jobs=2, **GRID)
-    in_one = cross_validate(cases, fit, widths=[0.4], shape=(2, 2), **GRID)
+    out = cross_validate(cases, fit, widths=[0.4], jobs=2, **GRID)
+    in_one = cross_validate(cases, fit, widths=[0.4], **GRID)
     np.testing.assert_array_equal(out["xbar_l_cv"].to_numpy(), in_one["xbar_l_cv"].to_numpy())  # folds in processes
     assert fit.cases["xbar_l_cv"].isna().all()  # a fit alone has no cross-validation
     at_40 = (out["width_m"] == 0.4).to_numpy()
@@ -135,7 +135,7 @@ def test_a_cross_validation_that_cannot_be_made_is_refused_before_any_fold(kwarg
 
     monkeypatch.setattr(deposits, "_fold", no_fold)
     with pytest.raises(ConfigError, match="^tbl.csv: ") as err:
-        cross_validate(cases, fit, shape=(2, 2), held_out_widths=held, source="tbl.csv", **kwargs, **GRID)
+        cross_validate(cases, fit, source="tbl.csv", **kwargs, **GRID)
     assert said in str(err.value)
 
 

@@ -302,9 +302,9 @@ def fit_deposits(cases: "pd.DataFrame", start: "CoefficientSet", *, shape: tuple
 
     p0 = project_start(start, train, (I, J))
     if fit_diffusion:
-        from granmix.model.continuum import A_DIFFUSION
+        from granmix.model.continuum import diffusion_constant
 
-        p0 = np.r_[p0, np.log(start.diffusion["A"] if start.diffusion else A_DIFFUSION)]
+        p0 = np.r_[p0, np.log(diffusion_constant(start))]
     res = least_squares(residuals, p0, diff_step=1e-3, x_scale="jac")
     if not res.success:
         raise ModelError(f"{source}: the deposit fit did not converge ({res.message}, {res.nfev} evaluations)")
@@ -342,14 +342,14 @@ def _fold(args: tuple[Any, ...]) -> "np.ndarray":
                                    nz=kwargs.get("nz")), float)
 
 
-def cross_validate(cases: "pd.DataFrame", fit: DepositFit, *, widths: Sequence[float], shape: tuple[int, int],
-                   held_out_widths: Sequence[float] = (), fit_diffusion: bool = False, source: str = "cases",
+def cross_validate(cases: "pd.DataFrame", fit: DepositFit, *, widths: Sequence[float], source: str = "cases",
                    jobs: int = 1, nx: int | None = None, nz: int | None = None) -> "pd.DataFrame":
     """Leave-one-point-out predictions of the training cases of some heap lengths.
 
     For each training mixture (``R_d, R_rho, c_l``) of each of ``widths`` (m) in turn, all
     its cases (repeats and scenes alike) leave the table, the fit is repeated on the rest
-    with the same settings (started from ``fit``'s law), and the mixture is predicted. The
+    with ``fit``'s settings (its surfaces' shape, its floor, its held-out cases, whether it
+    fitted ``A``; started from its law), and the mixture is predicted. The
     result is ``fit.cases`` with ``xbar_l_cv`` (the prediction) and ``residual_cv`` (it
     minus the DEM) filled for those cases: how well the fit predicts a mixture it has not
     seen at that length.
@@ -362,8 +362,8 @@ def cross_validate(cases: "pd.DataFrame", fit: DepositFit, *, widths: Sequence[f
         The fit on all of it (its settings are repeated, its law is each fold's start).
     widths : sequence of float
         Heap lengths (m) whose training points are left out one at a time.
-    shape, held_out_widths, fit_diffusion, nx, nz
-        As given to :func:`fit_deposits` for ``fit``.
+    nx, nz : int, optional
+        The continuum grid, as given to :func:`fit_deposits` for ``fit``.
     source : str
         Name of the table, for messages.
     jobs : int
@@ -390,8 +390,9 @@ def cross_validate(cases: "pd.DataFrame", fit: DepositFit, *, widths: Sequence[f
             raise ConfigError(f"{source}: cross-validation width {w!r} m: no training case has it; allowed: {have}")
         folds += [(keys == k).to_numpy() for k in sorted(set(keys[at]))]
     start = polynomial_set(fit.C_1, fit.C_2, diffusion=fit.diffusion)
-    kwargs = {"shape": shape, "floor": fit.floor, "held_out_widths": tuple(held_out_widths), "source": source,
-              "fit_diffusion": fit_diffusion, "nx": nx, "nz": nz}
+    held = tuple(sorted(set(out.loc[~train, "width_m"].astype(float))))
+    kwargs = {"shape": fit.C_1.shape, "floor": fit.floor, "held_out_widths": held, "source": source,
+              "fit_diffusion": fit.A is not None, "nx": nx, "nz": nz}
     tasks = [(table, m, start, kwargs) for m in folds]
     if jobs == 1 or len(tasks) == 1:
         preds = [_fold(t) for t in tasks]
@@ -418,14 +419,14 @@ def cv_rms(cases: "pd.DataFrame") -> tuple[float, int]:
 
 
 def build_deposit_set(fit: DepositFit, *, name: str, cases_name: str, start_name: str, held_out_widths: Sequence[float],
-                      date: str | None = None, cross_validated: Sequence[float] = ()) -> "CoefficientSet":
+                      date: str | None = None) -> "CoefficientSet":
     """The deposit-inferred coefficient set, with its provenance and validity.
 
     Validity: the training cases' ``R_d``, ``R_rho`` and feed ``c_l`` spans. The whole
     covariance is kept: the blocks of ``C_1`` and ``C_2`` and their cross-covariance. A
-    fitted diffusion constant travels as the set's ``diffusion`` block; the
-    leave-one-point-out RMS of each of ``cross_validated`` (m, read from ``fit.cases``'
-    ``residual_cv``) goes into the notes.
+    fitted diffusion constant travels as the set's ``diffusion`` block; where
+    ``fit.cases`` holds cross-validated predictions (:func:`cross_validate`), their RMS per
+    heap length goes into the notes and the lengths into the regenerate command.
     """
     import datetime as dt
 
@@ -449,12 +450,13 @@ def build_deposit_set(fit: DepositFit, *, name: str, cases_name: str, start_name
     fitted_A = ("" if fit.A is None else
                 f"The diffusion constant A of D = A gamma_dot dbar^2 was fitted with them: A = {fit.A:.3f} +- "
                 f"{fit.A_se or 0.0:.3f} (the model's 0.042 without the fit). ")
+    done = fit.cases["xbar_l_cv"].notna()
+    cross_validated = sorted(set(fit.cases.loc[done, "width_m"].astype(float)))
     cv = []
     for w in cross_validated:
-        r = fit.cases.loc[np.isclose(fit.cases["width_m"].to_numpy(float), float(w)), "residual_cv"].to_numpy(float)
-        r = r[np.isfinite(r)]
+        r, n = cv_rms(fit.cases[np.isclose(fit.cases["width_m"].to_numpy(float), w)])
         cv.append(f"leave-one-point-out at {w:g} m (each mixture of that length refitted without it and predicted): "
-                  f"RMS {float(np.sqrt(np.mean(r**2))) if r.size else float('nan'):.4f} over {r.size} cases")
+                  f"RMS {r:.4f} over {n} cases")
     prov = {
         "source": f"granmix heap deposits, {len(tr)} training cases of {src} (widths "
                   f"{', '.join(f'{w:g}' for w in sorted(set(tr['width_m'])))} m)",
